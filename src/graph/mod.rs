@@ -1,0 +1,29 @@
+//! The factor graph: keys, variables, Lie groups, noise models, robust kernels,
+//! factors and their containers, and the file formats. Knows nothing of faer.
+
+pub mod factor;
+pub mod factors;
+pub mod graph;
+pub mod io;
+pub mod key;
+pub mod lie;
+pub mod noise;
+pub mod plane3;
+pub mod robust;
+pub mod unit3;
+pub mod values;
+pub mod variable;
+
+#[cfg(test)]
+pub mod testing;
+
+pub use factor::{Factor, FactorError, FactorKind};
+pub use graph::{FactorEntry, FactorGraph, GraphError, Whitened};
+pub use key::{Key, TypedKey};
+pub use lie::{SE2, SE3, SO3};
+pub use noise::NoiseModel;
+pub use plane3::Plane3;
+pub use robust::RobustKernel;
+pub use unit3::Unit3;
+pub use values::Values;
+pub use variable::{Point3, Value, Variable};

@@ -1,0 +1,5 @@
+//! The `rowslam` command line; see `rowslam --help`.
+
+fn main() -> std::process::ExitCode {
+    rowslam::cli::main()
+}

@@ -1,0 +1,231 @@
+//! Global initialization of pose graphs: chordal relaxation of the rotations, then
+//! a linear solve for the translations with the rotations held.
+//!
+//! Rotations: each edge says Rⱼ = Rᵢ·Rᵢⱼ, which is linear in the entries of the
+//! matrices. Row k of it reads rⱼᵏ = Rᵢⱼᵀ·rᵢᵏ for the k-th rows as column vectors,
+//! so the three rows are three right-hand sides of one sparse least-squares
+//! problem; each solution is projected to the nearest rotation by SVD (Carlone,
+//! Tron, Daniilidis, Dellaert, "Initialization techniques for 3D SLAM", ICRA 2015;
+//! GTSAM's `InitializePose3`). In 2-D the unknown is (cos θ, sin θ) and the edge
+//! rotates it by θᵢⱼ. Translations: tⱼ − tᵢ = Rᵢ·tᵢⱼ, weighted by the edge's
+//! translation information rotated into the world.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use nalgebra::{DMatrix, Matrix2, Vector2, Vector3};
+
+use super::linear::{BlockPattern, SparseCholesky};
+use super::SolverError;
+use crate::graph::io::g2o::{vertex_key, Dimension, G2oProblem};
+use crate::graph::{Value, Values, SE2, SE3, SO3};
+
+/// One edge of a linear least-squares graph: e = Aᵢ·xᵢ + Aⱼ·xⱼ + c with weight W,
+/// where every x is a d × ncols block.
+struct LinearEdge {
+    i: usize,
+    j: usize,
+    a_i: DMatrix<f64>,
+    a_j: DMatrix<f64>,
+    c: DMatrix<f64>,
+    w: DMatrix<f64>,
+}
+
+/// Solves min Σ ‖e‖²_W over the nodes that are not in `known`.
+fn solve_linear(
+    nodes: usize,
+    d: usize,
+    ncols: usize,
+    known: &BTreeMap<usize, DMatrix<f64>>,
+    edges: &[LinearEdge],
+) -> Result<Vec<DMatrix<f64>>, SolverError> {
+    let mut unknown_of = vec![usize::MAX; nodes];
+    let mut count = 0;
+    for (node, slot) in unknown_of.iter_mut().enumerate() {
+        if !known.contains_key(&node) {
+            *slot = count;
+            count += 1;
+        }
+    }
+    let pairs: Vec<(usize, usize)> = edges
+        .iter()
+        .filter(|e| unknown_of[e.i] != usize::MAX && unknown_of[e.j] != usize::MAX)
+        .map(|e| (unknown_of[e.i], unknown_of[e.j]))
+        .collect();
+    let pattern = BlockPattern::new(vec![d; count], pairs);
+    let n = pattern.size();
+    let mut h = vec![0.0; pattern.nnz()];
+    let mut b = vec![0.0; n * ncols];
+    for e in edges {
+        let mut c = e.c.clone();
+        for (node, a) in [(e.i, &e.a_i), (e.j, &e.a_j)] {
+            if let Some(x) = known.get(&node) {
+                c += a * x;
+            }
+        }
+        let wc = &e.w * &c;
+        let terms = [(e.i, &e.a_i), (e.j, &e.a_j)];
+        for &(p, ap) in &terms {
+            let up = unknown_of[p];
+            if up == usize::MAX {
+                continue;
+            }
+            let rhs = -(ap.transpose() * &wc);
+            for col in 0..ncols {
+                for r in 0..d {
+                    b[col * n + up * d + r] += rhs[(r, col)];
+                }
+            }
+            for &(q, aq) in &terms {
+                let uq = unknown_of[q];
+                if uq == usize::MAX || uq < up {
+                    continue;
+                }
+                let block = ap.transpose() * &e.w * aq;
+                if let Some(slot) = pattern.slot(up, uq) {
+                    pattern.add_block(&mut h, slot, |r, s| block[(r, s)]);
+                }
+            }
+        }
+    }
+    let mut chol = SparseCholesky::new(&pattern, 1).map_err(|e| SolverError::Internal(e.to_string()))?;
+    chol.factorize(&h).map_err(|e| {
+        SolverError::Internal(format!("initialization system is singular ({e}); is the pose graph connected?"))
+    })?;
+    chol.solve_in_place(&mut b, ncols).map_err(|e| SolverError::Internal(e.to_string()))?;
+    Ok((0..nodes)
+        .map(|node| match known.get(&node) {
+            Some(x) => x.clone(),
+            None => DMatrix::from_fn(d, ncols, |r, col| b[col * n + unknown_of[node] * d + r]),
+        })
+        .collect())
+}
+
+/// Chordal rotations, then translations, for a g2o problem. Gauge vertices (FIX'ed,
+/// else the first) keep their initial poses.
+pub fn chordal_initialization(problem: &G2oProblem, initial: &Values) -> Result<Values, SolverError> {
+    let ids = problem.vertex_ids();
+    let node_of: BTreeMap<u64, usize> = ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
+    let gauge: BTreeSet<usize> =
+        problem.gauge_keys().iter().filter_map(|k| node_of.get(&k.index()).copied()).collect();
+    let anchor_value = |node: usize| -> Result<Value, SolverError> {
+        initial.value(vertex_key(ids[node])).copied().ok_or(SolverError::MissingValue(vertex_key(ids[node])))
+    };
+    let mut out = Values::new();
+    match problem.dimension {
+        Dimension::Three => {
+            let mut known = BTreeMap::new();
+            let mut anchors = BTreeMap::new();
+            for &g in &gauge {
+                let Value::SE3(p) = anchor_value(g)? else {
+                    return Err(SolverError::Internal("3-D problem with a non-SE3 vertex".into()));
+                };
+                // Unknown block: the rows of R as columns, so x = Rᵀ.
+                known.insert(g, DMatrix::from_column_slice(3, 3, p.rotation.matrix().transpose().as_slice()));
+                anchors.insert(g, p);
+            }
+            let mut edges = Vec::with_capacity(problem.edges.len());
+            let mut measured = Vec::with_capacity(problem.edges.len());
+            for e in &problem.edges {
+                let Value::SE3(z) = e.measured else { continue };
+                let (i, j) = (node_of[&e.from], node_of[&e.to]);
+                let rt = DMatrix::from_column_slice(3, 3, z.rotation.matrix().transpose().as_slice());
+                edges.push(LinearEdge {
+                    i,
+                    j,
+                    a_i: -rt,
+                    a_j: DMatrix::identity(3, 3),
+                    c: DMatrix::zeros(3, 3),
+                    w: DMatrix::identity(3, 3),
+                });
+                measured.push((i, j, z, e.information.view((3, 3), (3, 3)).into_owned()));
+            }
+            let x = solve_linear(ids.len(), 3, 3, &known, &edges)?;
+            let rotations: Vec<SO3> = x
+                .iter()
+                .enumerate()
+                .map(|(node, xt)| match anchors.get(&node) {
+                    Some(p) => p.rotation,
+                    None => SO3::project(&nalgebra::Matrix3::from_column_slice(xt.transpose().as_slice())),
+                })
+                .collect();
+            let mut known_t = BTreeMap::new();
+            for (g, p) in &anchors {
+                known_t.insert(*g, DMatrix::from_column_slice(3, 1, p.translation.as_slice()));
+            }
+            let t_edges: Vec<LinearEdge> = measured
+                .iter()
+                .map(|(i, j, z, info)| {
+                    let ri = DMatrix::from_column_slice(3, 3, rotations[*i].matrix().as_slice());
+                    let rz = DMatrix::from_column_slice(3, 3, z.rotation.matrix().as_slice());
+                    let frame = &ri * &rz;
+                    let w = &frame * info * frame.transpose();
+                    let c = -(&ri * DMatrix::from_column_slice(3, 1, z.translation.as_slice()));
+                    LinearEdge { i: *i, j: *j, a_i: -DMatrix::identity(3, 3), a_j: DMatrix::identity(3, 3), c, w }
+                })
+                .collect();
+            let t = solve_linear(ids.len(), 3, 1, &known_t, &t_edges)?;
+            for (node, id) in ids.iter().enumerate() {
+                let pose = SE3::new(rotations[node], Vector3::new(t[node][0], t[node][1], t[node][2]));
+                out.insert_value(vertex_key(*id), Value::SE3(pose));
+            }
+        }
+        Dimension::Two => {
+            let mut known = BTreeMap::new();
+            let mut anchors = BTreeMap::new();
+            for &g in &gauge {
+                let Value::SE2(p) = anchor_value(g)? else {
+                    return Err(SolverError::Internal("2-D problem with a non-SE2 vertex".into()));
+                };
+                known.insert(g, DMatrix::from_column_slice(2, 1, &[p.theta().cos(), p.theta().sin()]));
+                anchors.insert(g, p);
+            }
+            let mut edges = Vec::with_capacity(problem.edges.len());
+            let mut measured = Vec::with_capacity(problem.edges.len());
+            for e in &problem.edges {
+                let Value::SE2(z) = e.measured else { continue };
+                let (i, j) = (node_of[&e.from], node_of[&e.to]);
+                let rot = z.rotation_matrix();
+                edges.push(LinearEdge {
+                    i,
+                    j,
+                    a_i: -DMatrix::from_column_slice(2, 2, rot.as_slice()),
+                    a_j: DMatrix::identity(2, 2),
+                    c: DMatrix::zeros(2, 1),
+                    w: DMatrix::identity(2, 2),
+                });
+                measured.push((i, j, z, e.information.view((0, 0), (2, 2)).into_owned()));
+            }
+            let x = solve_linear(ids.len(), 2, 1, &known, &edges)?;
+            let thetas: Vec<f64> = x
+                .iter()
+                .enumerate()
+                .map(|(node, cs)| match anchors.get(&node) {
+                    Some(p) => p.theta(),
+                    None => cs[1].atan2(cs[0]),
+                })
+                .collect();
+            let mut known_t = BTreeMap::new();
+            for (g, p) in &anchors {
+                known_t.insert(*g, DMatrix::from_column_slice(2, 1, p.translation.as_slice()));
+            }
+            let t_edges: Vec<LinearEdge> = measured
+                .iter()
+                .map(|(i, j, z, info)| {
+                    let (s, c) = (thetas[*i] + z.theta()).sin_cos();
+                    let frame = DMatrix::from_column_slice(2, 2, Matrix2::new(c, -s, s, c).as_slice());
+                    let (si, ci) = thetas[*i].sin_cos();
+                    let ri = Matrix2::new(ci, -si, si, ci);
+                    let w = &frame * info * frame.transpose();
+                    let rt: Vector2<f64> = ri * z.translation;
+                    let c = DMatrix::from_column_slice(2, 1, (-rt).as_slice());
+                    LinearEdge { i: *i, j: *j, a_i: -DMatrix::identity(2, 2), a_j: DMatrix::identity(2, 2), c, w }
+                })
+                .collect();
+            let t = solve_linear(ids.len(), 2, 1, &known_t, &t_edges)?;
+            for (node, id) in ids.iter().enumerate() {
+                out.insert_value(vertex_key(*id), Value::SE2(SE2::new(t[node][0], t[node][1], thetas[node])));
+            }
+        }
+    }
+    Ok(out)
+}

@@ -1,0 +1,175 @@
+//! Gauss-Newton and Levenberg-Marquardt on the sparse normal equations.
+//!
+//! LM solves (JᵀJ + λ·D)·δ = −Jᵀr with Marquardt's scaling D = diag(JᵀJ) (clamped),
+//! judges each step by the gain ratio of the true robust cost to the decrease the
+//! linear model predicts, and updates λ by Nielsen's rule (Madsen, Nielsen,
+//! Tingleff, "Methods for non-linear least squares problems", 2004, §3.2).
+
+use std::collections::BTreeSet;
+use std::time::Instant;
+
+use super::diagnostics;
+use super::linear::{CholeskyError, SparseCholesky};
+use super::normal_equations::NormalEquations;
+use super::report::{SolveReport, Termination};
+use super::{Method, SolverError, SolverOptions};
+use crate::graph::{FactorGraph, Key, Values};
+
+/// The estimate and how it was reached.
+#[derive(Clone, Debug)]
+pub struct Solution {
+    pub values: Values,
+    pub report: SolveReport,
+}
+
+/// Bounds on Marquardt's diagonal scaling (Ceres' min/max_lm_diagonal).
+const MIN_DIAGONAL: f64 = 1e-6;
+const MAX_DIAGONAL: f64 = 1e32;
+
+fn kinds_on(graph: &FactorGraph, key: Key) -> String {
+    let kinds: BTreeSet<&str> =
+        graph.entries().iter().filter(|e| e.factor.keys().contains(&key)).map(|e| e.kind.name()).collect();
+    kinds.into_iter().collect::<Vec<_>>().join(", ")
+}
+
+fn pivot_error(graph: &FactorGraph, ne: &NormalEquations, err: CholeskyError) -> SolverError {
+    match err {
+        CholeskyError::NotPositiveDefinite { scalar } => {
+            let (key, component) = ne.locate(scalar);
+            SolverError::NotPositiveDefinite { key, component, kinds: kinds_on(graph, key) }
+        }
+        CholeskyError::Internal(s) => SolverError::Internal(s),
+    }
+}
+
+/// Minimises the graph's cost from `initial`, holding the keys in `fixed` constant.
+pub fn optimize(
+    graph: &FactorGraph,
+    initial: &Values,
+    fixed: &BTreeSet<Key>,
+    options: &SolverOptions,
+) -> Result<Solution, SolverError> {
+    let start = Instant::now();
+    options.validate().map_err(SolverError::Options)?;
+    diagnostics::check_structure(graph, initial, fixed)?;
+    let free: Vec<Key> = initial.keys().filter(|k| !fixed.contains(k)).collect();
+
+    let mut report = SolveReport::new(options.method, options.threads);
+    report.variables = free.len();
+    report.factors = graph.len();
+
+    let t = Instant::now();
+    let mut ne = NormalEquations::new(graph, initial, free, options.threads)?;
+    report.unknowns = ne.pattern.size();
+    ne.linearize(graph, initial)?;
+    SolveReport::add(&mut report.linearize_seconds, t.elapsed());
+    diagnostics::check_rank(graph, &ne)?;
+
+    let t = Instant::now();
+    // faer runs sequentially: its parallel kernels may sum in another order, and
+    // the estimate must not depend on the thread count.
+    let mut cholesky = SparseCholesky::new(&ne.pattern, 1).map_err(|e| pivot_error(graph, &ne, e))?;
+    SolveReport::add(&mut report.factorize_seconds, t.elapsed());
+
+    let mut values = initial.clone();
+    let mut cost = ne.cost;
+    report.initial_cost = cost;
+    report.cost_history.push(cost);
+    let n = ne.pattern.size();
+    let mut damped = vec![0.0; ne.hessian.len()];
+    let mut delta = vec![0.0; n];
+    let mut scaling = vec![0.0; n];
+    let mut lambda = options.initial_lambda;
+    let mut nu = 2.0;
+
+    let termination = 'outer: loop {
+        if cost == 0.0 {
+            break Termination::ZeroCost;
+        }
+        if ne.gradient.iter().fold(0.0f64, |m, g| m.max(g.abs())) <= options.gradient_tolerance {
+            break Termination::GradientNorm;
+        }
+        if report.iterations >= options.max_iterations {
+            break Termination::MaxIterations;
+        }
+        for (k, s) in scaling.iter_mut().enumerate() {
+            *s = ne.hessian[ne.pattern.diagonal_index(k)].clamp(MIN_DIAGONAL, MAX_DIAGONAL);
+        }
+        // Inner loop: raise λ until a step lowers the cost (GN: one try).
+        let (new_values, new_cost) = loop {
+            let t = Instant::now();
+            damped.copy_from_slice(&ne.hessian);
+            if options.method == Method::LevenbergMarquardt {
+                for (k, s) in scaling.iter().enumerate() {
+                    damped[ne.pattern.diagonal_index(k)] += lambda * s;
+                }
+            }
+            let factorized = cholesky.factorize(&damped);
+            SolveReport::add(&mut report.factorize_seconds, t.elapsed());
+            report.linear_solves += 1;
+            if let Err(e) = factorized {
+                if options.method == Method::GaussNewton {
+                    return Err(pivot_error(graph, &ne, e));
+                }
+                lambda *= nu;
+                nu *= 2.0;
+                if lambda > options.max_lambda {
+                    break 'outer Termination::NoDecrease;
+                }
+                continue;
+            }
+            let t = Instant::now();
+            for (d, g) in delta.iter_mut().zip(&ne.gradient) {
+                *d = -g;
+            }
+            cholesky.solve_in_place(&mut delta, 1).map_err(|e| pivot_error(graph, &ne, e))?;
+            SolveReport::add(&mut report.solve_seconds, t.elapsed());
+
+            let t = Instant::now();
+            let candidate = ne.retract(&values, &delta);
+            let candidate_cost = ne.cost(graph, &candidate)?;
+            SolveReport::add(&mut report.linearize_seconds, t.elapsed());
+
+            if options.method == Method::GaussNewton {
+                if !(candidate_cost <= cost) {
+                    break 'outer Termination::CostIncreased;
+                }
+                break (candidate, candidate_cost);
+            }
+            // Decrease predicted by the linear model: ½·δᵀ(λ·D·δ − g).
+            let predicted: f64 =
+                0.5 * delta.iter().zip(&ne.gradient).zip(&scaling).map(|((d, g), s)| d * (lambda * s * d - g)).sum::<f64>();
+            let actual = cost - candidate_cost;
+            let rho = actual / predicted;
+            if candidate_cost.is_finite() && actual > 0.0 && predicted > 0.0 {
+                lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
+                nu = 2.0;
+                break (candidate, candidate_cost);
+            }
+            lambda *= nu;
+            nu *= 2.0;
+            if lambda > options.max_lambda {
+                break 'outer Termination::NoDecrease;
+            }
+        };
+        report.iterations += 1;
+        report.cost_history.push(new_cost);
+        let decrease = cost - new_cost;
+        values = new_values;
+        let old_cost = cost;
+        cost = new_cost;
+        if decrease <= options.absolute_tolerance {
+            break Termination::AbsoluteDecrease;
+        }
+        if decrease <= options.relative_tolerance * old_cost {
+            break Termination::RelativeDecrease;
+        }
+        let t = Instant::now();
+        ne.linearize(graph, &values)?;
+        SolveReport::add(&mut report.linearize_seconds, t.elapsed());
+    };
+    report.termination = termination;
+    report.final_cost = cost;
+    report.total_seconds = start.elapsed().as_secs_f64();
+    Ok(Solution { values, report })
+}

@@ -1,0 +1,149 @@
+//! Sparse Cholesky on faer: the fill-reducing ordering and symbolic factorization
+//! are computed once per pattern; each solve only refactorizes numerically into a
+//! buffer that is reused.
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
+use faer::linalg::cholesky::llt::factor::LltError;
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+use super::BlockPattern;
+
+/// Why a factorization failed.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum CholeskyError {
+    /// The matrix is not positive definite; `scalar` is the failing pivot in the
+    /// original (unpermuted) numbering.
+    #[error("matrix is not positive definite at unknown {scalar}")]
+    NotPositiveDefinite { scalar: usize },
+    #[error("sparse factorization failed: {0}")]
+    Internal(String),
+}
+
+/// Symbolic analysis of one pattern and the numeric factor of its last matrix.
+pub struct SparseCholesky {
+    symbolic: SymbolicCholesky<usize>,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    /// perm[new] = old, scalar.
+    perm: Vec<usize>,
+    l_values: Vec<f64>,
+    mem: MemBuffer,
+    par: Par,
+    factorized: bool,
+}
+
+/// Approximate minimum degree on the block graph, expanded to scalars: blocks stay
+/// contiguous, which keeps supernodes aligned with variables, and the ordering is
+/// 6–36× cheaper than on the scalar pattern.
+fn block_amd(pattern: &BlockPattern) -> Result<(Vec<usize>, Vec<usize>), CholeskyError> {
+    let nb = pattern.block_count();
+    let mut col_ptr = Vec::with_capacity(nb + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for c in 0..nb {
+        row_idx.extend(pattern.block_rows(c));
+        col_ptr.push(row_idx.len());
+    }
+    let mut perm = vec![0usize; nb];
+    let mut perm_inv = vec![0usize; nb];
+    let sym = SymbolicSparseColMatRef::new_checked(nb, nb, &col_ptr, None, &row_idx);
+    let mut mem = MemBuffer::new(amd::order_scratch::<usize>(nb, row_idx.len()));
+    amd::order(&mut perm, &mut perm_inv, sym, amd::Control::default(), MemStack::new(&mut mem))
+        .map_err(|e| CholeskyError::Internal(format!("{e:?}")))?;
+    let (dims, offsets) = (pattern.dims(), pattern.offsets());
+    let mut fwd = Vec::with_capacity(pattern.size());
+    for &b in &perm {
+        fwd.extend(offsets[b]..offsets[b] + dims[b]);
+    }
+    let mut inv = vec![0usize; fwd.len()];
+    for (new, &old) in fwd.iter().enumerate() {
+        inv[old] = new;
+    }
+    Ok((fwd, inv))
+}
+
+impl SparseCholesky {
+    /// Orders and analyses `pattern`. `threads` > 1 lets faer use rayon.
+    pub fn new(pattern: &BlockPattern, threads: usize) -> Result<Self, CholeskyError> {
+        let n = pattern.size();
+        let col_ptr = pattern.col_ptr().to_vec();
+        let row_idx = pattern.row_idx().to_vec();
+        let (fwd, inv) = block_amd(pattern)?;
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let perm_ref = PermRef::new_checked(&fwd, &inv, n);
+        let symbolic = factorize_symbolic_cholesky(
+            sym,
+            Side::Upper,
+            SymmetricOrdering::Custom(perm_ref),
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| CholeskyError::Internal(format!("{e:?}")))?;
+        let par = if threads > 1 { Par::rayon(threads) } else { Par::Seq };
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, par),
+            symbolic.solve_in_place_scratch::<f64>(3, par),
+        ]);
+        let l_values = vec![0.0; symbolic.len_val()];
+        Ok(SparseCholesky {
+            symbolic,
+            col_ptr,
+            row_idx,
+            perm: fwd,
+            l_values,
+            mem: MemBuffer::new(req),
+            par,
+            factorized: false,
+        })
+    }
+
+    /// Numeric LLᵀ of the matrix whose upper triangle (in the pattern's order) is
+    /// `values`.
+    pub fn factorize(&mut self, values: &[f64]) -> Result<(), CholeskyError> {
+        self.factorized = false;
+        let n = self.col_ptr.len() - 1;
+        let sym = SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx);
+        let a = SparseColMatRef::new(sym, values);
+        let result = self.symbolic.factorize_numeric_llt::<f64>(
+            &mut self.l_values,
+            a,
+            Side::Upper,
+            LltRegularization { dynamic_regularization_delta: 0.0, dynamic_regularization_epsilon: 0.0 },
+            self.par,
+            MemStack::new(&mut self.mem),
+            Default::default(),
+        );
+        match result {
+            Ok(_) => {
+                self.factorized = true;
+                Ok(())
+            }
+            Err(LltError::NonPositivePivot { index }) => {
+                Err(CholeskyError::NotPositiveDefinite { scalar: self.perm.get(index).copied().unwrap_or(index) })
+            }
+        }
+    }
+
+    /// Solves A·x = b in place for `ncols` right-hand sides stored column-major in
+    /// `rhs` (ncols ≤ 3); the last `factorize` must have succeeded.
+    pub fn solve_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), CholeskyError> {
+        if !self.factorized {
+            return Err(CholeskyError::Internal("solve before a successful factorization".into()));
+        }
+        let n = self.col_ptr.len() - 1;
+        if rhs.len() != n * ncols || ncols > 3 {
+            return Err(CholeskyError::Internal("right-hand side has the wrong size".into()));
+        }
+        let llt = LltRef::new(&self.symbolic, &self.l_values);
+        let x = MatMut::from_column_major_slice_mut(rhs, n, ncols);
+        llt.solve_in_place_with_conj(Conj::No, x, self.par, MemStack::new(&mut self.mem));
+        Ok(())
+    }
+}

@@ -1,0 +1,42 @@
+//! Sparse nonlinear least squares: Gauss-Newton and Levenberg-Marquardt over a
+//! [`crate::graph::FactorGraph`], the linear algebra under them, diagnostics,
+//! reports and global initialization of pose graphs.
+
+pub mod diagnostics;
+pub mod initialization;
+pub mod least_squares;
+pub mod linear;
+pub mod normal_equations;
+pub mod options;
+pub mod report;
+
+pub use least_squares::{optimize, Solution};
+pub use options::{Method, SolverOptions};
+pub use report::{SolveReport, Termination};
+
+use crate::graph::{FactorError, FactorKind, GraphError, Key};
+
+/// Why a solve could not start or finish.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SolverError {
+    #[error("invalid solver options: {0}")]
+    Options(String),
+    #[error(transparent)]
+    Graph(#[from] GraphError),
+    #[error("variable {0} is used by a factor but has no value")]
+    MissingValue(Key),
+    #[error("factor {index} ({kind}): {source}")]
+    Factor { index: usize, kind: FactorKind, source: FactorError },
+    #[error("{what}")]
+    NonFinite { what: String },
+    #[error("variable {key} is unconstrained: {detail}")]
+    Unconstrained { key: Key, detail: String },
+    #[error(
+        "free gauge: the {size} variables connected to {key} see only relative factors; add a prior or fix one of them"
+    )]
+    FreeGauge { key: Key, size: usize },
+    #[error("the linear system is not positive definite at {key} (component {component}; factors on it: {kinds})")]
+    NotPositiveDefinite { key: Key, component: usize, kinds: String },
+    #[error("internal solver error: {0}")]
+    Internal(String),
+}

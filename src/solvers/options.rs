@@ -1,0 +1,87 @@
+//! Solver settings.
+
+use std::fmt;
+
+/// The nonlinear least-squares method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    GaussNewton,
+    LevenbergMarquardt,
+}
+
+impl Method {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::GaussNewton => "gn",
+            Method::LevenbergMarquardt => "lm",
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Settings of [`super::optimize`]. The stopping defaults equal the GTSAM runner's
+/// (../shared/bench/gtsam_g2o.py): relative and absolute decrease 1e-6, 100 iterations.
+#[derive(Clone, Debug)]
+pub struct SolverOptions {
+    pub method: Method,
+    /// Most accepted steps (outer iterations).
+    pub max_iterations: usize,
+    /// Stop when (F_old − F_new)/F_old ≤ this after a step.
+    pub relative_tolerance: f64,
+    /// Stop when F_old − F_new ≤ this after a step.
+    pub absolute_tolerance: f64,
+    /// Stop when the largest gradient component ‖Jᵀr‖∞ ≤ this.
+    pub gradient_tolerance: f64,
+    /// LM: initial damping, relative to the diagonal of JᵀJ (Marquardt scaling).
+    pub initial_lambda: f64,
+    /// LM: give up when the damping grows past this.
+    pub max_lambda: f64,
+    /// Worker threads for linearization and factorization (1 = none).
+    pub threads: usize,
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        SolverOptions {
+            method: Method::LevenbergMarquardt,
+            max_iterations: 100,
+            relative_tolerance: 1e-6,
+            absolute_tolerance: 1e-6,
+            gradient_tolerance: 1e-12,
+            initial_lambda: 1e-5,
+            max_lambda: 1e12,
+            threads: 1,
+        }
+    }
+}
+
+impl SolverOptions {
+    /// Rejects settings that cannot work, naming the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let checks = [
+            ("relative_tolerance", self.relative_tolerance),
+            ("absolute_tolerance", self.absolute_tolerance),
+            ("gradient_tolerance", self.gradient_tolerance),
+        ];
+        for (name, v) in checks {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{name} must be finite and ≥ 0, got {v}"));
+            }
+        }
+        if !(self.initial_lambda.is_finite() && self.initial_lambda > 0.0) {
+            return Err(format!("initial_lambda must be > 0, got {}", self.initial_lambda));
+        }
+        if !(self.max_lambda > self.initial_lambda) {
+            return Err("max_lambda must exceed initial_lambda".into());
+        }
+        if self.threads == 0 {
+            return Err("threads must be ≥ 1".into());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,134 @@
+//! What a solve did: how it ended and why, costs, iterations and time per phase
+//! (Ceres' Summary).
+
+use std::fmt;
+use std::time::Duration;
+
+use serde::Serialize;
+
+use super::Method;
+
+/// Why the solver stopped.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Termination {
+    /// (F_old − F_new)/F_old fell to the relative tolerance.
+    RelativeDecrease,
+    /// F_old − F_new fell to the absolute tolerance.
+    AbsoluteDecrease,
+    /// The gradient vanished.
+    GradientNorm,
+    /// The cost is zero.
+    ZeroCost,
+    MaxIterations,
+    /// LM: no damping up to `max_lambda` gave a decrease; the estimate is a
+    /// minimum to the precision the cost can be evaluated at, or the problem is
+    /// degenerate there.
+    NoDecrease,
+    /// GN: the step raised the cost; the previous estimate is kept.
+    CostIncreased,
+    /// The linear system could not be factorized at this variable.
+    NumericalFailure { key: String, detail: String },
+}
+
+impl Termination {
+    pub fn is_converged(&self) -> bool {
+        matches!(
+            self,
+            Termination::RelativeDecrease
+                | Termination::AbsoluteDecrease
+                | Termination::GradientNorm
+                | Termination::ZeroCost
+                | Termination::NoDecrease
+        )
+    }
+}
+
+impl fmt::Display for Termination {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Termination::RelativeDecrease => f.write_str("converged: relative cost decrease below tolerance"),
+            Termination::AbsoluteDecrease => f.write_str("converged: absolute cost decrease below tolerance"),
+            Termination::GradientNorm => f.write_str("converged: gradient norm below tolerance"),
+            Termination::ZeroCost => f.write_str("converged: zero cost"),
+            Termination::MaxIterations => f.write_str("stopped: maximum iterations reached"),
+            Termination::NoDecrease => f.write_str("converged: no damping gives a further decrease"),
+            Termination::CostIncreased => f.write_str("stopped: Gauss-Newton step raised the cost (previous estimate kept)"),
+            Termination::NumericalFailure { key, detail } => write!(f, "failed: {detail} at {key}"),
+        }
+    }
+}
+
+/// The record of one solve.
+#[derive(Clone, Debug, Serialize)]
+pub struct SolveReport {
+    pub method: String,
+    pub termination: Termination,
+    pub initial_cost: f64,
+    pub final_cost: f64,
+    /// Accepted steps (outer iterations).
+    pub iterations: usize,
+    /// Linear solves tried, accepted or not.
+    pub linear_solves: usize,
+    /// Cost after each accepted step, starting with the initial cost.
+    pub cost_history: Vec<f64>,
+    pub variables: usize,
+    pub unknowns: usize,
+    pub factors: usize,
+    pub threads: usize,
+    pub linearize_seconds: f64,
+    pub factorize_seconds: f64,
+    pub solve_seconds: f64,
+    pub total_seconds: f64,
+}
+
+impl SolveReport {
+    pub(crate) fn new(method: Method, threads: usize) -> Self {
+        SolveReport {
+            method: method.name().into(),
+            termination: Termination::MaxIterations,
+            initial_cost: f64::NAN,
+            final_cost: f64::NAN,
+            iterations: 0,
+            linear_solves: 0,
+            cost_history: Vec::new(),
+            variables: 0,
+            unknowns: 0,
+            factors: 0,
+            threads,
+            linearize_seconds: 0.0,
+            factorize_seconds: 0.0,
+            solve_seconds: 0.0,
+            total_seconds: 0.0,
+        }
+    }
+
+    /// True when a script may use the estimate: the solve converged, or ran out of
+    /// iterations while still lowering a finite cost.
+    pub fn is_usable(&self) -> bool {
+        self.final_cost.is_finite()
+            && (self.termination.is_converged() || self.termination == Termination::MaxIterations)
+            && self.final_cost <= self.initial_cost
+    }
+
+    pub(crate) fn add(slot: &mut f64, d: Duration) {
+        *slot += d.as_secs_f64();
+    }
+}
+
+impl fmt::Display for SolveReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "{} — {}", self.method, self.termination)?;
+        writeln!(
+            f,
+            "cost {:.9e} -> {:.9e} in {} iterations ({} linear solves)",
+            self.initial_cost, self.final_cost, self.iterations, self.linear_solves
+        )?;
+        writeln!(f, "{} variables, {} unknowns, {} factors, {} threads", self.variables, self.unknowns, self.factors, self.threads)?;
+        write!(
+            f,
+            "time {:.3} s: linearize {:.3}, factorize {:.3}, solve {:.3}",
+            self.total_seconds, self.linearize_seconds, self.factorize_seconds, self.solve_seconds
+        )
+    }
+}
