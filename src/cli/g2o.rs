@@ -10,12 +10,28 @@ use serde_json::json;
 
 use crate::graph::io::g2o::G2oProblem;
 use crate::solvers::initialization::chordal_initialization;
-use crate::solvers::{optimize, Method, SolverOptions};
+use crate::solvers::{optimize, Damping, LambdaSchedule, Method, SolverOptions};
 
 #[derive(Clone, Copy, ValueEnum)]
 pub enum MethodArg {
     Lm,
     Gn,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum DampingArg {
+    /// λ·I (GTSAM's default).
+    Levenberg,
+    /// λ·diag(JᵀJ) (Ceres' default).
+    Marquardt,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ScheduleArg {
+    /// ÷10 on success, ×10 on failure (GTSAM's default).
+    Fixed,
+    /// Nielsen's gain-ratio rule.
+    Nielsen,
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq)]
@@ -37,6 +53,12 @@ pub enum G2oCommand {
         init: InitArg,
         #[arg(long, default_value_t = 100)]
         max_iters: usize,
+        /// LM damping matrix.
+        #[arg(long, value_enum, default_value = "levenberg")]
+        damping: DampingArg,
+        /// LM λ update.
+        #[arg(long, value_enum, default_value = "fixed")]
+        lambda_schedule: ScheduleArg,
         #[arg(long, default_value_t = 1)]
         threads: usize,
         /// Write the optimized graph here (g2o).
@@ -50,8 +72,27 @@ pub enum G2oCommand {
 
 pub fn run(command: G2oCommand) -> anyhow::Result<()> {
     match command {
-        G2oCommand::Solve { file, method, init, max_iters, threads, output, json } => {
+        G2oCommand::Solve {
+            file,
+            method,
+            init,
+            max_iters,
+            damping,
+            lambda_schedule,
+            threads,
+            output,
+            json,
+        } => {
             let problem = G2oProblem::read(&file)?;
+            let indefinite = problem.indefinite_edges();
+            if !indefinite.is_empty() {
+                eprintln!(
+                    "warning: {}: {} edges have an information matrix that is not positive definite (first on line {}); used as gtsam.readG2o uses them",
+                    file.display(),
+                    indefinite.len(),
+                    indefinite[0]
+                );
+            }
             let graph = problem.graph()?;
             let file_values = problem.initial_values()?;
             let fixed: BTreeSet<_> = problem.gauge_keys().into_iter().collect();
@@ -61,6 +102,14 @@ pub fn run(command: G2oCommand) -> anyhow::Result<()> {
                     MethodArg::Gn => Method::GaussNewton,
                 },
                 max_iterations: max_iters,
+                damping: match damping {
+                    DampingArg::Levenberg => Damping::Levenberg,
+                    DampingArg::Marquardt => Damping::Marquardt,
+                },
+                lambda_schedule: match lambda_schedule {
+                    ScheduleArg::Fixed => LambdaSchedule::Fixed(10.0),
+                    ScheduleArg::Nielsen => LambdaSchedule::Nielsen,
+                },
                 threads,
                 ..Default::default()
             };
@@ -72,15 +121,18 @@ pub fn run(command: G2oCommand) -> anyhow::Result<()> {
                     .with_context(|| format!("{}: chordal initialization", file.display()))?,
             };
             let init_seconds = start.elapsed().as_secs_f64();
-            let solution =
-                optimize(&graph, &initial, &fixed, &options).with_context(|| format!("{}: solve", file.display()))?;
+            let solution = optimize(&graph, &initial, &fixed, &options)
+                .with_context(|| format!("{}: solve", file.display()))?;
             let solve_seconds = start.elapsed().as_secs_f64();
 
             if let Some(out) = &output {
                 problem.write(out, &solution.values)?;
             }
             let report = &solution.report;
-            let dataset = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let dataset = file
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let init_name = match init {
                 InitArg::File => "file",
                 InitArg::Chordal => "chordal",
@@ -107,7 +159,11 @@ pub fn run(command: G2oCommand) -> anyhow::Result<()> {
                 });
                 println!("{record}");
             } else {
-                println!("{dataset}: {} vertices, {} edges, init {init_name}", problem.vertex_ids().len(), problem.edges.len());
+                println!(
+                    "{dataset}: {} vertices, {} edges, init {init_name}",
+                    problem.vertex_ids().len(),
+                    problem.edges.len()
+                );
                 println!("{report}");
                 println!("solve_seconds {solve_seconds:.4} (initialization {init_seconds:.4})");
                 if let Some(out) = &output {

@@ -8,7 +8,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "rowslam", version, about = "Semantic SLAM for corn stalks: factor graphs and a sparse LM backend")]
+#[command(
+    name = "rowslam",
+    version,
+    about = "Semantic SLAM for corn stalks: factor graphs and a sparse LM backend"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

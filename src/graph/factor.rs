@@ -15,7 +15,11 @@ use super::{Key, Value, Variable};
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum FactorError {
     #[error("variable {key} is a {found}, but this factor needs a {expected}")]
-    WrongType { key: Key, expected: &'static str, found: &'static str },
+    WrongType {
+        key: Key,
+        expected: &'static str,
+        found: &'static str,
+    },
     #[error("variable {0} is missing")]
     Missing(Key),
     #[error("{0}")]
@@ -113,8 +117,16 @@ pub trait Factor: Send + Sync + fmt::Debug {
 }
 
 /// The `i`-th variable of a factor as type `V`.
-pub fn variable<'a, V: Variable>(values: &[&'a Value], keys: &[Key], i: usize) -> Result<&'a V, FactorError> {
+pub fn variable<'a, V: Variable>(
+    values: &[&'a Value],
+    keys: &[Key],
+    i: usize,
+) -> Result<&'a V, FactorError> {
     let key = keys[i];
     let value = values.get(i).ok_or(FactorError::Missing(key))?;
-    V::from_value(value).ok_or(FactorError::WrongType { key, expected: V::TYPE_NAME, found: value.type_name() })
+    V::from_value(value).ok_or(FactorError::WrongType {
+        key,
+        expected: V::TYPE_NAME,
+        found: value.type_name(),
+    })
 }

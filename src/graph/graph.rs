@@ -20,9 +20,18 @@ pub struct FactorEntry {
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum GraphError {
     #[error("factor {index} ({kind}): {source}")]
-    Factor { index: usize, kind: FactorKind, source: FactorError },
+    Factor {
+        index: usize,
+        kind: FactorKind,
+        source: FactorError,
+    },
     #[error("factor {index} ({kind}) has a residual of size {residual} but a noise model of size {noise}")]
-    NoiseDim { index: usize, kind: FactorKind, residual: usize, noise: usize },
+    NoiseDim {
+        index: usize,
+        kind: FactorKind,
+        residual: usize,
+        noise: usize,
+    },
 }
 
 /// The whitened, robust-weighted linearization of one factor.
@@ -38,7 +47,11 @@ pub struct Whitened {
 
 impl FactorEntry {
     fn values<'a>(&self, values: &'a Values) -> Result<Vec<&'a Value>, FactorError> {
-        self.factor.keys().iter().map(|k| values.value(*k).ok_or(FactorError::Missing(*k))).collect()
+        self.factor
+            .keys()
+            .iter()
+            .map(|k| values.value(*k).ok_or(FactorError::Missing(*k)))
+            .collect()
     }
 
     /// ρ(‖R·r‖) at `values`.
@@ -52,7 +65,8 @@ impl FactorEntry {
 
     /// Whitened and robust-weighted residual and Jacobian, into reusable buffers.
     pub fn linearize_into(&self, vals: &[&Value], out: &mut Whitened) -> Result<(), FactorError> {
-        self.factor.evaluate(vals, &mut out.residual, Some(&mut out.jacobian))?;
+        self.factor
+            .evaluate(vals, &mut out.residual, Some(&mut out.jacobian))?;
         self.noise.whiten_in_place(&mut out.residual);
         self.noise.whiten_jacobian_in_place(&mut out.jacobian);
         let e = out.residual.norm();
@@ -70,7 +84,11 @@ impl FactorEntry {
         let vals = self.values(values)?;
         let cols: usize = vals.iter().map(|v| v.dim()).sum();
         let m = self.factor.residual_dim();
-        let mut out = Whitened { residual: DVector::zeros(m), jacobian: DMatrix::zeros(m, cols), cost: 0.0 };
+        let mut out = Whitened {
+            residual: DVector::zeros(m),
+            jacobian: DMatrix::zeros(m, cols),
+            cost: 0.0,
+        };
         self.linearize_into(&vals, &mut out)?;
         Ok(out)
     }
@@ -95,7 +113,12 @@ impl FactorGraph {
         kernel: Option<RobustKernel>,
         kind: FactorKind,
     ) -> usize {
-        self.entries.push(FactorEntry { factor: Box::new(factor), noise, kernel, kind });
+        self.entries.push(FactorEntry {
+            factor: Box::new(factor),
+            noise,
+            kernel,
+            kind,
+        });
         self.entries.len() - 1
     }
 
@@ -122,7 +145,11 @@ impl FactorGraph {
 
     /// Every key some factor touches, sorted.
     pub fn keys(&self) -> Vec<Key> {
-        let mut keys: Vec<Key> = self.entries.iter().flat_map(|e| e.factor.keys().iter().copied()).collect();
+        let mut keys: Vec<Key> = self
+            .entries
+            .iter()
+            .flat_map(|e| e.factor.keys().iter().copied())
+            .collect();
         keys.sort_unstable();
         keys.dedup();
         keys
@@ -148,7 +175,11 @@ impl FactorGraph {
     pub fn cost(&self, values: &Values) -> Result<f64, GraphError> {
         let mut total = 0.0;
         for (index, e) in self.entries.iter().enumerate() {
-            total += e.cost(values).map_err(|source| GraphError::Factor { index, kind: e.kind, source })?;
+            total += e.cost(values).map_err(|source| GraphError::Factor {
+                index,
+                kind: e.kind,
+                source,
+            })?;
         }
         Ok(total)
     }
@@ -157,7 +188,11 @@ impl FactorGraph {
     pub fn cost_by_kind(&self, values: &Values) -> Result<BTreeMap<FactorKind, f64>, GraphError> {
         let mut out = BTreeMap::new();
         for (index, e) in self.entries.iter().enumerate() {
-            let c = e.cost(values).map_err(|source| GraphError::Factor { index, kind: e.kind, source })?;
+            let c = e.cost(values).map_err(|source| GraphError::Factor {
+                index,
+                kind: e.kind,
+                source,
+            })?;
             *out.entry(e.kind).or_insert(0.0) += c;
         }
         Ok(out)

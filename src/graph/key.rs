@@ -48,7 +48,10 @@ pub struct TypedKey<V> {
 
 impl<V> TypedKey<V> {
     pub const fn new(letter: char, index: u64) -> Self {
-        TypedKey { key: Key::new(letter, index), _type: PhantomData }
+        TypedKey {
+            key: Key::new(letter, index),
+            _type: PhantomData,
+        }
     }
     pub const fn key(&self) -> Key {
         self.key

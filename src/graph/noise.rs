@@ -16,6 +16,32 @@ pub enum NoiseError {
     NonFinite,
 }
 
+fn check_square_finite(info: &DMatrix<f64>) -> Result<(), NoiseError> {
+    if info.nrows() != info.ncols() {
+        return Err(NoiseError::NotSquare {
+            rows: info.nrows(),
+            cols: info.ncols(),
+        });
+    }
+    if info.iter().any(|v| !v.is_finite()) {
+        return Err(NoiseError::NonFinite);
+    }
+    Ok(())
+}
+
+/// v ← R·v in place for an upper-triangular R (row i needs only v[i..]).
+#[inline]
+fn upper_multiply_in_place(r: &DMatrix<f64>, v: &mut [f64]) {
+    let n = r.nrows();
+    for i in 0..n {
+        let mut s = 0.0;
+        for j in i..n {
+            s += r[(i, j)] * v[j];
+        }
+        v[i] = s;
+    }
+}
+
 /// A Gaussian noise model, stored by its square-root information.
 #[derive(Clone, Debug, PartialEq)]
 pub enum NoiseModel {
@@ -23,7 +49,7 @@ pub enum NoiseModel {
     Isotropic { dim: usize, inv_sigma: f64 },
     /// One σ per component.
     Diagonal { inv_sigmas: DVector<f64> },
-    /// A full square-root information matrix R (RᵀR = Λ).
+    /// A full upper-triangular square-root information matrix R (RᵀR = Λ).
     SqrtInformation { r: DMatrix<f64> },
 }
 
@@ -32,46 +58,83 @@ impl NoiseModel {
         if !(sigma.is_finite() && sigma > 0.0) {
             return Err(NoiseError::BadSigma(sigma));
         }
-        Ok(NoiseModel::Isotropic { dim, inv_sigma: 1.0 / sigma })
+        Ok(NoiseModel::Isotropic {
+            dim,
+            inv_sigma: 1.0 / sigma,
+        })
     }
 
     /// Unit noise: the residual is already whitened.
     pub fn unit(dim: usize) -> Self {
-        NoiseModel::Isotropic { dim, inv_sigma: 1.0 }
+        NoiseModel::Isotropic {
+            dim,
+            inv_sigma: 1.0,
+        }
     }
 
     pub fn diagonal(sigmas: &[f64]) -> Result<Self, NoiseError> {
         if let Some(&s) = sigmas.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
             return Err(NoiseError::BadSigma(s));
         }
-        Ok(NoiseModel::Diagonal { inv_sigmas: DVector::from_iterator(sigmas.len(), sigmas.iter().map(|s| 1.0 / s)) })
+        Ok(NoiseModel::Diagonal {
+            inv_sigmas: DVector::from_iterator(sigmas.len(), sigmas.iter().map(|s| 1.0 / s)),
+        })
     }
 
-    /// From an information matrix Λ = Σ⁻¹, used as it is. Λ positive definite gives
-    /// the Cholesky factor; a semi-definite Λ (a near-singular g2o edge) falls back to
-    /// R = diag(√λ)·Qᵀ from its eigen-decomposition, which keeps RᵀR = Λ exactly.
+    /// From a positive-definite information matrix Λ = Σ⁻¹: R is its Cholesky factor.
     pub fn from_information(info: &DMatrix<f64>) -> Result<Self, NoiseError> {
-        if info.nrows() != info.ncols() {
-            return Err(NoiseError::NotSquare { rows: info.nrows(), cols: info.ncols() });
-        }
-        if info.iter().any(|v| !v.is_finite()) {
-            return Err(NoiseError::NonFinite);
-        }
+        check_square_finite(info)?;
         let sym = (info + info.transpose()) * 0.5;
-        if let Some(chol) = sym.clone().cholesky() {
-            return Ok(NoiseModel::SqrtInformation { r: chol.l().transpose() });
+        match sym.cholesky() {
+            Some(chol) => Ok(NoiseModel::SqrtInformation {
+                r: chol.l().transpose(),
+            }),
+            None => Err(NoiseError::NotPositive(
+                info.clone().symmetric_eigen().eigenvalues.min(),
+            )),
         }
-        let eig = sym.symmetric_eigen();
-        let scale = eig.eigenvalues.amax().max(1.0);
-        let mut r = eig.eigenvectors.transpose();
-        for (i, &l) in eig.eigenvalues.iter().enumerate() {
-            if l < -1e-9 * scale {
-                return Err(NoiseError::NotPositive(l));
+    }
+
+    /// From an information matrix used exactly as GTSAM's
+    /// `noiseModel::Gaussian::Information` uses it, so that costs compare with
+    /// GTSAM's on files whose matrices are not positive definite (cubicle.g2o has
+    /// one with eigenvalue −1.6e5): a diagonal Λ gives σᵢ = 1/√Λᵢᵢ; otherwise R is
+    /// the upper factor of Eigen's unblocked LLT of the lower triangle, which stops
+    /// at the first non-positive pivot and leaves the remaining columns as they were.
+    /// Returns the model and whether Λ was positive definite.
+    pub fn from_information_like_gtsam(info: &DMatrix<f64>) -> Result<(Self, bool), NoiseError> {
+        check_square_finite(info)?;
+        let n = info.nrows();
+        let is_diagonal = (0..n).all(|i| (0..n).all(|j| i == j || info[(i, j)] == 0.0));
+        if is_diagonal && info.diagonal().iter().all(|&p| p > 0.0) {
+            let inv_sigmas = info.diagonal().map(f64::sqrt);
+            return Ok((NoiseModel::Diagonal { inv_sigmas }, true));
+        }
+        // Eigen's LLT<MatrixXd>::compute for n < 32 (llt_inplace::unblocked).
+        let mut m = info.clone();
+        let mut definite = true;
+        for k in 0..n {
+            let mut x = m[(k, k)];
+            for j in 0..k {
+                x -= m[(k, j)] * m[(k, j)];
             }
-            let s = l.max(0.0).sqrt();
-            r.row_mut(i).scale_mut(s);
+            if x <= 0.0 {
+                definite = false;
+                break;
+            }
+            let x = x.sqrt();
+            m[(k, k)] = x;
+            for i in k + 1..n {
+                let mut v = m[(i, k)];
+                for j in 0..k {
+                    v -= m[(i, j)] * m[(k, j)];
+                }
+                m[(i, k)] = v / x;
+            }
         }
-        Ok(NoiseModel::SqrtInformation { r })
+        // matrixU() = the upper triangle of the stored lower factor, transposed.
+        let r = DMatrix::from_fn(n, n, |i, j| if j >= i { m[(j, i)] } else { 0.0 });
+        Ok((NoiseModel::SqrtInformation { r }, definite))
     }
 
     pub fn dim(&self) -> usize {
@@ -87,7 +150,7 @@ impl NoiseModel {
         match self {
             NoiseModel::Isotropic { inv_sigma, .. } => r.scale_mut(*inv_sigma),
             NoiseModel::Diagonal { inv_sigmas } => r.component_mul_assign(inv_sigmas),
-            NoiseModel::SqrtInformation { r: m } => *r = m * &*r,
+            NoiseModel::SqrtInformation { r: m } => upper_multiply_in_place(m, r.as_mut_slice()),
         }
     }
 
@@ -100,15 +163,24 @@ impl NoiseModel {
                     row.scale_mut(*s);
                 }
             }
-            NoiseModel::SqrtInformation { r: m } => *j = m * &*j,
+            NoiseModel::SqrtInformation { r: m } => {
+                let rows = j.nrows();
+                for col in j.as_mut_slice().chunks_exact_mut(rows) {
+                    upper_multiply_in_place(m, col);
+                }
+            }
         }
     }
 
     /// The information matrix RᵀR.
     pub fn information(&self) -> DMatrix<f64> {
         match self {
-            NoiseModel::Isotropic { dim, inv_sigma } => DMatrix::identity(*dim, *dim) * (inv_sigma * inv_sigma),
-            NoiseModel::Diagonal { inv_sigmas } => DMatrix::from_diagonal(&inv_sigmas.component_mul(inv_sigmas)),
+            NoiseModel::Isotropic { dim, inv_sigma } => {
+                DMatrix::identity(*dim, *dim) * (inv_sigma * inv_sigma)
+            }
+            NoiseModel::Diagonal { inv_sigmas } => {
+                DMatrix::from_diagonal(&inv_sigmas.component_mul(inv_sigmas))
+            }
             NoiseModel::SqrtInformation { r } => r.transpose() * r,
         }
     }

@@ -25,12 +25,20 @@ impl Plane3 {
     /// The plane n·x + d = 0 anchored at `anchor`.
     pub fn new(normal: Unit3, d: f64, anchor: Vector3<f64>) -> Self {
         let anchor_distance = normal.vector().dot(&anchor) + d;
-        Plane3 { normal, anchor, anchor_distance }
+        Plane3 {
+            normal,
+            anchor,
+            anchor_distance,
+        }
     }
 
     /// The plane with normal n through point `on_plane`, anchored there.
     pub fn through_point(normal: Unit3, on_plane: Vector3<f64>) -> Self {
-        Plane3 { normal, anchor: on_plane, anchor_distance: 0.0 }
+        Plane3 {
+            normal,
+            anchor: on_plane,
+            anchor_distance: 0.0,
+        }
     }
 
     pub fn normal(&self) -> &Unit3 {

@@ -25,7 +25,13 @@ impl RobustKernel {
     /// (a missing constant takes the usual 95 %-efficiency value).
     pub fn parse(text: &str) -> Result<Self, String> {
         let (name, c) = match text.split_once(':') {
-            Some((n, c)) => (n, Some(c.parse::<f64>().map_err(|_| format!("bad kernel constant in '{text}'"))?)),
+            Some((n, c)) => (
+                n,
+                Some(
+                    c.parse::<f64>()
+                        .map_err(|_| format!("bad kernel constant in '{text}'"))?,
+                ),
+            ),
             None => (text, None),
         };
         let kernel = match name.to_ascii_lowercase().as_str() {
@@ -33,7 +39,11 @@ impl RobustKernel {
             "cauchy" => RobustKernel::Cauchy(c.unwrap_or(2.3849)),
             "geman-mcclure" | "gemanmcclure" | "gm" => RobustKernel::GemanMcClure(c.unwrap_or(1.0)),
             "tukey" => RobustKernel::Tukey(c.unwrap_or(4.6851)),
-            _ => return Err(format!("unknown robust kernel '{name}' (huber, cauchy, geman-mcclure, tukey)")),
+            _ => {
+                return Err(format!(
+                    "unknown robust kernel '{name}' (huber, cauchy, geman-mcclure, tukey)"
+                ))
+            }
         };
         let k = kernel.constant();
         if !(k.is_finite() && k > 0.0) {
@@ -44,7 +54,10 @@ impl RobustKernel {
 
     pub fn constant(&self) -> f64 {
         match *self {
-            RobustKernel::Huber(k) | RobustKernel::Cauchy(k) | RobustKernel::GemanMcClure(k) | RobustKernel::Tukey(k) => k,
+            RobustKernel::Huber(k)
+            | RobustKernel::Cauchy(k)
+            | RobustKernel::GemanMcClure(k)
+            | RobustKernel::Tukey(k) => k,
         }
     }
 
@@ -132,7 +145,11 @@ mod tests {
             for &e in &[0.1, 0.9, 1.3, 2.0, 3.5, 7.0] {
                 let h = 1e-6;
                 let d = (kernel.loss(e + h) - kernel.loss(e - h)) / (2.0 * h);
-                assert!((d - kernel.weight(e) * e).abs() < 1e-6, "{kernel} at {e}: {d} vs {}", kernel.weight(e) * e);
+                assert!(
+                    (d - kernel.weight(e) * e).abs() < 1e-6,
+                    "{kernel} at {e}: {d} vs {}",
+                    kernel.weight(e) * e
+                );
             }
             // Near zero every kernel is the quadratic e²/2.
             assert!((kernel.loss(1e-4) - 0.5e-8).abs() < 1e-12);
@@ -141,8 +158,14 @@ mod tests {
 
     #[test]
     fn parse_reads_names_and_constants() {
-        assert_eq!(RobustKernel::parse("huber:1.345"), Ok(RobustKernel::Huber(1.345)));
-        assert_eq!(RobustKernel::parse("cauchy"), Ok(RobustKernel::Cauchy(2.3849)));
+        assert_eq!(
+            RobustKernel::parse("huber:1.345"),
+            Ok(RobustKernel::Huber(1.345))
+        );
+        assert_eq!(
+            RobustKernel::parse("cauchy"),
+            Ok(RobustKernel::Cauchy(2.3849))
+        );
         assert!(RobustKernel::parse("bogus:1").is_err());
         assert!(RobustKernel::parse("huber:-1").is_err());
     }

@@ -51,7 +51,9 @@ impl Unit3 {
             return Unit3 { p: q.normalize() };
         }
         let dir = self.basis() * v / theta;
-        Unit3 { p: (self.p * theta.cos() + dir * theta.sin()).normalize() }
+        Unit3 {
+            p: (self.p * theta.cos() + dir * theta.sin()).normalize(),
+        }
     }
 
     /// The tangent vector v with self.retract(v) = other (|v| < π).

@@ -56,11 +56,17 @@ impl Value {
     /// The δ with self ⊕ δ = other; `None` if the types differ.
     pub fn local(&self, other: &Value) -> Option<DVector<f64>> {
         Some(match (self, other) {
-            (Value::SE2(a), Value::SE2(b)) => DVector::from_column_slice(a.between(b).log().as_slice()),
-            (Value::SE3(a), Value::SE3(b)) => DVector::from_column_slice(a.between(b).log().as_slice()),
+            (Value::SE2(a), Value::SE2(b)) => {
+                DVector::from_column_slice(a.between(b).log().as_slice())
+            }
+            (Value::SE3(a), Value::SE3(b)) => {
+                DVector::from_column_slice(a.between(b).log().as_slice())
+            }
             (Value::Point3(a), Value::Point3(b)) => DVector::from_column_slice((b - a).as_slice()),
             (Value::Unit3(a), Value::Unit3(b)) => DVector::from_column_slice(a.local(b).as_slice()),
-            (Value::Plane3(a), Value::Plane3(b)) => DVector::from_column_slice(a.local(b).as_slice()),
+            (Value::Plane3(a), Value::Plane3(b)) => {
+                DVector::from_column_slice(a.local(b).as_slice())
+            }
             _ => return None,
         })
     }
@@ -70,7 +76,8 @@ impl Value {
         match self {
             Value::SE2(x) => x.theta().is_finite() && x.translation.iter().all(|v| v.is_finite()),
             Value::SE3(x) => {
-                x.rotation.matrix().iter().all(|v| v.is_finite()) && x.translation.iter().all(|v| v.is_finite())
+                x.rotation.matrix().iter().all(|v| v.is_finite())
+                    && x.translation.iter().all(|v| v.is_finite())
             }
             Value::Point3(p) => p.iter().all(|v| v.is_finite()),
             Value::Unit3(u) => u.vector().iter().all(|v| v.is_finite()),

@@ -11,21 +11,30 @@ use super::SolverError;
 use crate::graph::{FactorGraph, Key, Values};
 
 /// Structural checks on the graph and the initial values.
-pub fn check_structure(graph: &FactorGraph, values: &Values, fixed: &BTreeSet<Key>) -> Result<(), SolverError> {
+pub fn check_structure(
+    graph: &FactorGraph,
+    values: &Values,
+    fixed: &BTreeSet<Key>,
+) -> Result<(), SolverError> {
     graph.validate()?;
     let mut used = BTreeSet::new();
     for entry in graph.entries() {
         for k in entry.factor.keys() {
             let v = values.value(*k).ok_or(SolverError::MissingValue(*k))?;
             if !v.is_finite() {
-                return Err(SolverError::NonFinite { what: format!("variable {k} has a non-finite value") });
+                return Err(SolverError::NonFinite {
+                    what: format!("variable {k} has a non-finite value"),
+                });
             }
             used.insert(*k);
         }
     }
     for k in values.keys() {
         if !fixed.contains(&k) && !used.contains(&k) {
-            return Err(SolverError::Unconstrained { key: k, detail: "no factor involves it".into() });
+            return Err(SolverError::Unconstrained {
+                key: k,
+                detail: "no factor involves it".into(),
+            });
         }
     }
     check_gauge(graph, values, fixed)
@@ -41,7 +50,11 @@ fn find(parent: &mut [usize], mut i: usize) -> usize {
 
 /// A connected part of the free variables in which every factor is relative (and
 /// none touches a fixed variable) can slide as a whole: its gauge is free.
-fn check_gauge(graph: &FactorGraph, values: &Values, fixed: &BTreeSet<Key>) -> Result<(), SolverError> {
+fn check_gauge(
+    graph: &FactorGraph,
+    values: &Values,
+    fixed: &BTreeSet<Key>,
+) -> Result<(), SolverError> {
     let free: Vec<Key> = values.keys().filter(|k| !fixed.contains(k)).collect();
     let index = |k: &Key| free.binary_search(k).ok();
     let mut parent: Vec<usize> = (0..free.len()).collect();
@@ -75,7 +88,10 @@ fn check_gauge(graph: &FactorGraph, values: &Values, fixed: &BTreeSet<Key>) -> R
     for r in 0..free.len() {
         if find(&mut parent, r) == r && !anchored[r] {
             if let Some(key) = first_key[r] {
-                return Err(SolverError::FreeGauge { key, size: sizes[r] });
+                return Err(SolverError::FreeGauge {
+                    key,
+                    size: sizes[r],
+                });
             }
         }
     }
@@ -110,7 +126,11 @@ pub fn check_rank(graph: &FactorGraph, ne: &NormalEquations) -> Result<(), Solve
                 .filter(|e| e.factor.keys().contains(key))
                 .map(|e| e.kind.name())
                 .collect();
-            let deficient = eig.eigenvalues.iter().filter(|&&l| l <= 1e-14 * max.max(0.0)).count();
+            let deficient = eig
+                .eigenvalues
+                .iter()
+                .filter(|&&l| l <= 1e-14 * max.max(0.0))
+                .count();
             return Err(SolverError::Unconstrained {
                 key: *key,
                 detail: format!(

@@ -87,11 +87,15 @@ fn solve_linear(
             }
         }
     }
-    let mut chol = SparseCholesky::new(&pattern, 1).map_err(|e| SolverError::Internal(e.to_string()))?;
+    let mut chol =
+        SparseCholesky::new(&pattern, 1).map_err(|e| SolverError::Internal(e.to_string()))?;
     chol.factorize(&h).map_err(|e| {
-        SolverError::Internal(format!("initialization system is singular ({e}); is the pose graph connected?"))
+        SolverError::Internal(format!(
+            "initialization system is singular ({e}); is the pose graph connected?"
+        ))
     })?;
-    chol.solve_in_place(&mut b, ncols).map_err(|e| SolverError::Internal(e.to_string()))?;
+    chol.solve_in_place(&mut b, ncols)
+        .map_err(|e| SolverError::Internal(e.to_string()))?;
     Ok((0..nodes)
         .map(|node| match known.get(&node) {
             Some(x) => x.clone(),
@@ -102,13 +106,22 @@ fn solve_linear(
 
 /// Chordal rotations, then translations, for a g2o problem. Gauge vertices (FIX'ed,
 /// else the first) keep their initial poses.
-pub fn chordal_initialization(problem: &G2oProblem, initial: &Values) -> Result<Values, SolverError> {
+pub fn chordal_initialization(
+    problem: &G2oProblem,
+    initial: &Values,
+) -> Result<Values, SolverError> {
     let ids = problem.vertex_ids();
     let node_of: BTreeMap<u64, usize> = ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
-    let gauge: BTreeSet<usize> =
-        problem.gauge_keys().iter().filter_map(|k| node_of.get(&k.index()).copied()).collect();
+    let gauge: BTreeSet<usize> = problem
+        .gauge_keys()
+        .iter()
+        .filter_map(|k| node_of.get(&k.index()).copied())
+        .collect();
     let anchor_value = |node: usize| -> Result<Value, SolverError> {
-        initial.value(vertex_key(ids[node])).copied().ok_or(SolverError::MissingValue(vertex_key(ids[node])))
+        initial
+            .value(vertex_key(ids[node]))
+            .copied()
+            .ok_or(SolverError::MissingValue(vertex_key(ids[node])))
     };
     let mut out = Values::new();
     match problem.dimension {
@@ -117,10 +130,15 @@ pub fn chordal_initialization(problem: &G2oProblem, initial: &Values) -> Result<
             let mut anchors = BTreeMap::new();
             for &g in &gauge {
                 let Value::SE3(p) = anchor_value(g)? else {
-                    return Err(SolverError::Internal("3-D problem with a non-SE3 vertex".into()));
+                    return Err(SolverError::Internal(
+                        "3-D problem with a non-SE3 vertex".into(),
+                    ));
                 };
                 // Unknown block: the rows of R as columns, so x = Rᵀ.
-                known.insert(g, DMatrix::from_column_slice(3, 3, p.rotation.matrix().transpose().as_slice()));
+                known.insert(
+                    g,
+                    DMatrix::from_column_slice(3, 3, p.rotation.matrix().transpose().as_slice()),
+                );
                 anchors.insert(g, p);
             }
             let mut edges = Vec::with_capacity(problem.edges.len());
@@ -128,7 +146,8 @@ pub fn chordal_initialization(problem: &G2oProblem, initial: &Values) -> Result<
             for e in &problem.edges {
                 let Value::SE3(z) = e.measured else { continue };
                 let (i, j) = (node_of[&e.from], node_of[&e.to]);
-                let rt = DMatrix::from_column_slice(3, 3, z.rotation.matrix().transpose().as_slice());
+                let rt =
+                    DMatrix::from_column_slice(3, 3, z.rotation.matrix().transpose().as_slice());
                 edges.push(LinearEdge {
                     i,
                     j,
@@ -145,12 +164,17 @@ pub fn chordal_initialization(problem: &G2oProblem, initial: &Values) -> Result<
                 .enumerate()
                 .map(|(node, xt)| match anchors.get(&node) {
                     Some(p) => p.rotation,
-                    None => SO3::project(&nalgebra::Matrix3::from_column_slice(xt.transpose().as_slice())),
+                    None => SO3::project(&nalgebra::Matrix3::from_column_slice(
+                        xt.transpose().as_slice(),
+                    )),
                 })
                 .collect();
             let mut known_t = BTreeMap::new();
             for (g, p) in &anchors {
-                known_t.insert(*g, DMatrix::from_column_slice(3, 1, p.translation.as_slice()));
+                known_t.insert(
+                    *g,
+                    DMatrix::from_column_slice(3, 1, p.translation.as_slice()),
+                );
             }
             let t_edges: Vec<LinearEdge> = measured
                 .iter()
@@ -160,12 +184,22 @@ pub fn chordal_initialization(problem: &G2oProblem, initial: &Values) -> Result<
                     let frame = &ri * &rz;
                     let w = &frame * info * frame.transpose();
                     let c = -(&ri * DMatrix::from_column_slice(3, 1, z.translation.as_slice()));
-                    LinearEdge { i: *i, j: *j, a_i: -DMatrix::identity(3, 3), a_j: DMatrix::identity(3, 3), c, w }
+                    LinearEdge {
+                        i: *i,
+                        j: *j,
+                        a_i: -DMatrix::identity(3, 3),
+                        a_j: DMatrix::identity(3, 3),
+                        c,
+                        w,
+                    }
                 })
                 .collect();
             let t = solve_linear(ids.len(), 3, 1, &known_t, &t_edges)?;
             for (node, id) in ids.iter().enumerate() {
-                let pose = SE3::new(rotations[node], Vector3::new(t[node][0], t[node][1], t[node][2]));
+                let pose = SE3::new(
+                    rotations[node],
+                    Vector3::new(t[node][0], t[node][1], t[node][2]),
+                );
                 out.insert_value(vertex_key(*id), Value::SE3(pose));
             }
         }
@@ -174,9 +208,14 @@ pub fn chordal_initialization(problem: &G2oProblem, initial: &Values) -> Result<
             let mut anchors = BTreeMap::new();
             for &g in &gauge {
                 let Value::SE2(p) = anchor_value(g)? else {
-                    return Err(SolverError::Internal("2-D problem with a non-SE2 vertex".into()));
+                    return Err(SolverError::Internal(
+                        "2-D problem with a non-SE2 vertex".into(),
+                    ));
                 };
-                known.insert(g, DMatrix::from_column_slice(2, 1, &[p.theta().cos(), p.theta().sin()]));
+                known.insert(
+                    g,
+                    DMatrix::from_column_slice(2, 1, &[p.theta().cos(), p.theta().sin()]),
+                );
                 anchors.insert(g, p);
             }
             let mut edges = Vec::with_capacity(problem.edges.len());
@@ -206,24 +245,38 @@ pub fn chordal_initialization(problem: &G2oProblem, initial: &Values) -> Result<
                 .collect();
             let mut known_t = BTreeMap::new();
             for (g, p) in &anchors {
-                known_t.insert(*g, DMatrix::from_column_slice(2, 1, p.translation.as_slice()));
+                known_t.insert(
+                    *g,
+                    DMatrix::from_column_slice(2, 1, p.translation.as_slice()),
+                );
             }
             let t_edges: Vec<LinearEdge> = measured
                 .iter()
                 .map(|(i, j, z, info)| {
                     let (s, c) = (thetas[*i] + z.theta()).sin_cos();
-                    let frame = DMatrix::from_column_slice(2, 2, Matrix2::new(c, -s, s, c).as_slice());
+                    let frame =
+                        DMatrix::from_column_slice(2, 2, Matrix2::new(c, -s, s, c).as_slice());
                     let (si, ci) = thetas[*i].sin_cos();
                     let ri = Matrix2::new(ci, -si, si, ci);
                     let w = &frame * info * frame.transpose();
                     let rt: Vector2<f64> = ri * z.translation;
                     let c = DMatrix::from_column_slice(2, 1, (-rt).as_slice());
-                    LinearEdge { i: *i, j: *j, a_i: -DMatrix::identity(2, 2), a_j: DMatrix::identity(2, 2), c, w }
+                    LinearEdge {
+                        i: *i,
+                        j: *j,
+                        a_i: -DMatrix::identity(2, 2),
+                        a_j: DMatrix::identity(2, 2),
+                        c,
+                        w,
+                    }
                 })
                 .collect();
             let t = solve_linear(ids.len(), 2, 1, &known_t, &t_edges)?;
             for (node, id) in ids.iter().enumerate() {
-                out.insert_value(vertex_key(*id), Value::SE2(SE2::new(t[node][0], t[node][1], thetas[node])));
+                out.insert_value(
+                    vertex_key(*id),
+                    Value::SE2(SE2::new(t[node][0], t[node][1], thetas[node])),
+                );
             }
         }
     }

@@ -1,9 +1,13 @@
 //! Gauss-Newton and Levenberg-Marquardt on the sparse normal equations.
 //!
-//! LM solves (JᵀJ + λ·D)·δ = −Jᵀr with Marquardt's scaling D = diag(JᵀJ) (clamped),
-//! judges each step by the gain ratio of the true robust cost to the decrease the
-//! linear model predicts, and updates λ by Nielsen's rule (Madsen, Nielsen,
-//! Tingleff, "Methods for non-linear least squares problems", 2004, §3.2).
+//! LM solves (JᵀJ + λ·D)·δ = −Jᵀr, D = I (Levenberg, GTSAM's default) or
+//! D = diag(JᵀJ) clamped (Marquardt, Ceres' default), and judges each step by the
+//! gain ratio ϱ of the true robust cost decrease to the decrease the linear model
+//! predicts: a step is taken when ϱ > 0. λ then follows either Nielsen's rule
+//! (Madsen, Nielsen, Tingleff, "Methods for non-linear least squares problems",
+//! 2004, §3.2: λ·max(1/3, 1 − (2ϱ − 1)³) on success, λ·ν with ν doubling on failure)
+//! or GTSAM's fixed factor (÷10 on success, ×10 on failure). See
+//! [`super::options::LambdaSchedule`] for why the fixed factor is the default.
 
 use std::collections::BTreeSet;
 use std::time::Instant;
@@ -11,6 +15,7 @@ use std::time::Instant;
 use super::diagnostics;
 use super::linear::{CholeskyError, SparseCholesky};
 use super::normal_equations::NormalEquations;
+use super::options::{Damping, LambdaSchedule};
 use super::report::{SolveReport, Termination};
 use super::{Method, SolverError, SolverOptions};
 use crate::graph::{FactorGraph, Key, Values};
@@ -27,8 +32,12 @@ const MIN_DIAGONAL: f64 = 1e-6;
 const MAX_DIAGONAL: f64 = 1e32;
 
 fn kinds_on(graph: &FactorGraph, key: Key) -> String {
-    let kinds: BTreeSet<&str> =
-        graph.entries().iter().filter(|e| e.factor.keys().contains(&key)).map(|e| e.kind.name()).collect();
+    let kinds: BTreeSet<&str> = graph
+        .entries()
+        .iter()
+        .filter(|e| e.factor.keys().contains(&key))
+        .map(|e| e.kind.name())
+        .collect();
     kinds.into_iter().collect::<Vec<_>>().join(", ")
 }
 
@@ -36,9 +45,35 @@ fn pivot_error(graph: &FactorGraph, ne: &NormalEquations, err: CholeskyError) ->
     match err {
         CholeskyError::NotPositiveDefinite { scalar } => {
             let (key, component) = ne.locate(scalar);
-            SolverError::NotPositiveDefinite { key, component, kinds: kinds_on(graph, key) }
+            SolverError::NotPositiveDefinite {
+                key,
+                component,
+                kinds: kinds_on(graph, key),
+            }
         }
         CholeskyError::Internal(s) => SolverError::Internal(s),
+    }
+}
+
+/// λ after an accepted step with gain ratio `rho`.
+fn lower(lambda: &mut f64, nu: &mut f64, rho: f64, schedule: LambdaSchedule) {
+    match schedule {
+        LambdaSchedule::Nielsen => {
+            *lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
+            *nu = 2.0;
+        }
+        LambdaSchedule::Fixed(factor) => *lambda /= factor,
+    }
+}
+
+/// λ after a rejected step (or a failed factorization).
+fn raise(lambda: &mut f64, nu: &mut f64, schedule: LambdaSchedule) {
+    match schedule {
+        LambdaSchedule::Nielsen => {
+            *lambda *= *nu;
+            *nu *= 2.0;
+        }
+        LambdaSchedule::Fixed(factor) => *lambda *= factor,
     }
 }
 
@@ -68,8 +103,9 @@ pub fn optimize(
     let t = Instant::now();
     // faer runs sequentially: its parallel kernels may sum in another order, and
     // the estimate must not depend on the thread count.
-    let mut cholesky = SparseCholesky::new(&ne.pattern, 1).map_err(|e| pivot_error(graph, &ne, e))?;
-    SolveReport::add(&mut report.factorize_seconds, t.elapsed());
+    let mut cholesky =
+        SparseCholesky::new(&ne.pattern, 1).map_err(|e| pivot_error(graph, &ne, e))?;
+    SolveReport::add(&mut report.symbolic_seconds, t.elapsed());
 
     let mut values = initial.clone();
     let mut cost = ne.cost;
@@ -93,7 +129,12 @@ pub fn optimize(
             break Termination::MaxIterations;
         }
         for (k, s) in scaling.iter_mut().enumerate() {
-            *s = ne.hessian[ne.pattern.diagonal_index(k)].clamp(MIN_DIAGONAL, MAX_DIAGONAL);
+            *s = match options.damping {
+                Damping::Levenberg => 1.0,
+                Damping::Marquardt => {
+                    ne.hessian[ne.pattern.diagonal_index(k)].clamp(MIN_DIAGONAL, MAX_DIAGONAL)
+                }
+            };
         }
         // Inner loop: raise λ until a step lowers the cost (GN: one try).
         let (new_values, new_cost) = loop {
@@ -111,8 +152,7 @@ pub fn optimize(
                 if options.method == Method::GaussNewton {
                     return Err(pivot_error(graph, &ne, e));
                 }
-                lambda *= nu;
-                nu *= 2.0;
+                raise(&mut lambda, &mut nu, options.lambda_schedule);
                 if lambda > options.max_lambda {
                     break 'outer Termination::NoDecrease;
                 }
@@ -122,7 +162,9 @@ pub fn optimize(
             for (d, g) in delta.iter_mut().zip(&ne.gradient) {
                 *d = -g;
             }
-            cholesky.solve_in_place(&mut delta, 1).map_err(|e| pivot_error(graph, &ne, e))?;
+            cholesky
+                .solve_in_place(&mut delta, 1)
+                .map_err(|e| pivot_error(graph, &ne, e))?;
             SolveReport::add(&mut report.solve_seconds, t.elapsed());
 
             let t = Instant::now();
@@ -137,17 +179,20 @@ pub fn optimize(
                 break (candidate, candidate_cost);
             }
             // Decrease predicted by the linear model: ½·δᵀ(λ·D·δ − g).
-            let predicted: f64 =
-                0.5 * delta.iter().zip(&ne.gradient).zip(&scaling).map(|((d, g), s)| d * (lambda * s * d - g)).sum::<f64>();
+            let predicted: f64 = 0.5
+                * delta
+                    .iter()
+                    .zip(&ne.gradient)
+                    .zip(&scaling)
+                    .map(|((d, g), s)| d * (lambda * s * d - g))
+                    .sum::<f64>();
             let actual = cost - candidate_cost;
             let rho = actual / predicted;
             if candidate_cost.is_finite() && actual > 0.0 && predicted > 0.0 {
-                lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
-                nu = 2.0;
+                lower(&mut lambda, &mut nu, rho, options.lambda_schedule);
                 break (candidate, candidate_cost);
             }
-            lambda *= nu;
-            nu *= 2.0;
+            raise(&mut lambda, &mut nu, options.lambda_schedule);
             if lambda > options.max_lambda {
                 break 'outer Termination::NoDecrease;
             }

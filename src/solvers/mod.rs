@@ -11,7 +11,7 @@ pub mod options;
 pub mod report;
 
 pub use least_squares::{optimize, Solution};
-pub use options::{Method, SolverOptions};
+pub use options::{Damping, LambdaSchedule, Method, SolverOptions};
 pub use report::{SolveReport, Termination};
 
 use crate::graph::{FactorError, FactorKind, GraphError, Key};
@@ -26,7 +26,11 @@ pub enum SolverError {
     #[error("variable {0} is used by a factor but has no value")]
     MissingValue(Key),
     #[error("factor {index} ({kind}): {source}")]
-    Factor { index: usize, kind: FactorKind, source: FactorError },
+    Factor {
+        index: usize,
+        kind: FactorKind,
+        source: FactorError,
+    },
     #[error("{what}")]
     NonFinite { what: String },
     #[error("variable {key} is unconstrained: {detail}")]
@@ -36,7 +40,11 @@ pub enum SolverError {
     )]
     FreeGauge { key: Key, size: usize },
     #[error("the linear system is not positive definite at {key} (component {component}; factors on it: {kinds})")]
-    NotPositiveDefinite { key: Key, component: usize, kinds: String },
+    NotPositiveDefinite {
+        key: Key,
+        component: usize,
+        kinds: String,
+    },
     #[error("internal solver error: {0}")]
     Internal(String),
 }

@@ -50,7 +50,12 @@ pub struct NormalEquations {
 impl NormalEquations {
     /// Lays out the system for `graph`, with `free` the variables to solve for
     /// (sorted), every other key a constant.
-    pub fn new(graph: &FactorGraph, values: &Values, free: Vec<Key>, threads: usize) -> Result<Self, SolverError> {
+    pub fn new(
+        graph: &FactorGraph,
+        values: &Values,
+        free: Vec<Key>,
+        threads: usize,
+    ) -> Result<Self, SolverError> {
         let index: BTreeMap<Key, usize> = free.iter().enumerate().map(|(i, k)| (*k, i)).collect();
         let mut dims = Vec::with_capacity(free.len());
         for k in &free {
@@ -76,11 +81,18 @@ impl NormalEquations {
             }
             let m = entry.factor.residual_dim();
             workspaces.push(Workspace {
-                whitened: Whitened { residual: DVector::zeros(m), jacobian: DMatrix::zeros(m, col), cost: 0.0 },
+                whitened: Whitened {
+                    residual: DVector::zeros(m),
+                    jacobian: DMatrix::zeros(m, col),
+                    cost: 0.0,
+                },
                 hessian: DMatrix::zeros(col, col),
                 gradient: DVector::zeros(col),
             });
-            layouts.push(FactorLayout { free: free_vars, slots: Vec::new() });
+            layouts.push(FactorLayout {
+                free: free_vars,
+                slots: Vec::new(),
+            });
         }
         let pattern = BlockPattern::new(dims, pairs);
         for layout in &mut layouts {
@@ -89,7 +101,9 @@ impl NormalEquations {
                     let (bi, bj) = (layout.free[i].2, layout.free[j].2);
                     // Orient so the slot's row block is the smaller index.
                     let (a, b) = if bi <= bj { (i, j) } else { (j, i) };
-                    let slot = pattern.slot(bi, bj).ok_or_else(|| SolverError::Internal("pattern lacks a block".into()))?;
+                    let slot = pattern
+                        .slot(bi, bj)
+                        .ok_or_else(|| SolverError::Internal("pattern lacks a block".into()))?;
                     layout.slots.push((a, b, slot));
                 }
             }
@@ -127,7 +141,13 @@ impl NormalEquations {
     pub fn cost(&self, graph: &FactorGraph, values: &Values) -> Result<f64, SolverError> {
         let entries = graph.entries();
         let eval = |i: usize| -> Result<f64, SolverError> {
-            entries[i].cost(values).map_err(|source| SolverError::Factor { index: i, kind: entries[i].kind, source })
+            entries[i]
+                .cost(values)
+                .map_err(|source| SolverError::Factor {
+                    index: i,
+                    kind: entries[i].kind,
+                    source,
+                })
         };
         let costs: Vec<Result<f64, SolverError>> = match &self.pool {
             Some(pool) => pool.install(|| (0..entries.len()).into_par_iter().map(eval).collect()),
@@ -145,13 +165,19 @@ impl NormalEquations {
         let entries = graph.entries();
         let work = |(i, ws): (usize, &mut Workspace)| -> Result<(), SolverError> {
             let entry = &entries[i];
-            let fail = |source| SolverError::Factor { index: i, kind: entry.kind, source };
+            let fail = |source| SolverError::Factor {
+                index: i,
+                kind: entry.kind,
+                source,
+            };
             let keys = entry.factor.keys();
             let vals = keys
                 .iter()
                 .map(|k| values.value(*k).ok_or(SolverError::MissingValue(*k)))
                 .collect::<Result<Vec<&Value>, _>>()?;
-            entry.linearize_into(&vals, &mut ws.whitened).map_err(fail)?;
+            entry
+                .linearize_into(&vals, &mut ws.whitened)
+                .map_err(fail)?;
             let w = &ws.whitened;
             if !w.cost.is_finite() || w.jacobian.iter().any(|v| !v.is_finite()) {
                 return Err(SolverError::NonFinite {
@@ -167,7 +193,13 @@ impl NormalEquations {
             Ok(())
         };
         let results: Vec<Result<(), SolverError>> = match &self.pool {
-            Some(pool) => pool.install(|| self.workspaces.par_iter_mut().enumerate().map(work).collect()),
+            Some(pool) => pool.install(|| {
+                self.workspaces
+                    .par_iter_mut()
+                    .enumerate()
+                    .map(work)
+                    .collect()
+            }),
             None => self.workspaces.iter_mut().enumerate().map(work).collect(),
         };
         for r in results {
@@ -188,7 +220,8 @@ impl NormalEquations {
             for &(a, b, slot) in &layout.slots {
                 let (ca, cb) = (layout.free[a].0, layout.free[b].0);
                 let h = &ws.hessian;
-                self.pattern.add_block(&mut self.hessian, slot, |i, j| h[(ca + i, cb + j)]);
+                self.pattern
+                    .add_block(&mut self.hessian, slot, |i, j| h[(ca + i, cb + j)]);
             }
         }
         self.cost = cost;
@@ -220,5 +253,8 @@ impl NormalEquations {
 
 /// `x1, x2` for messages.
 pub fn key_list(keys: &[Key]) -> String {
-    keys.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(", ")
+    keys.iter()
+        .map(|k| k.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }

@@ -24,6 +24,32 @@ impl fmt::Display for Method {
     }
 }
 
+/// The matrix D of LM's damped system (JᵀJ + λ·D)·δ = −Jᵀr.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Damping {
+    /// D = I (Levenberg; GTSAM's default).
+    Levenberg,
+    /// D = diag(JᵀJ), clamped to [1e-6, 1e32] (Marquardt; Ceres' default): invariant
+    /// to the scale of each unknown.
+    Marquardt,
+}
+
+/// How LM moves λ after each trial step.
+///
+/// Measured on the 16 pose graphs of ../shared/data/posegraph from their file
+/// guesses (README, "Damping"): both reach GTSAM's costs on 15 files; on
+/// sphere_bignoise_vertex3, where LM from the file's guess creeps through 100
+/// iterations in every solver, the fixed factor ends at 3.71e6 and Nielsen's rule
+/// at 3.86e6 (GTSAM: 3.76e6); Nielsen's rule needs fewer iterations on ais2klinik
+/// (42 against 77) and more on parking-garage (10 against 7).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LambdaSchedule {
+    /// Nielsen's rule: λ·max(1/3, 1 − (2ϱ − 1)³) on success, λ·ν, ν ← 2ν on failure.
+    Nielsen,
+    /// λ/f on success, λ·f on failure (GTSAM's default with f = 10).
+    Fixed(f64),
+}
+
 /// Settings of [`super::optimize`]. The stopping defaults equal the GTSAM runner's
 /// (../shared/bench/gtsam_g2o.py): relative and absolute decrease 1e-6, 100 iterations.
 #[derive(Clone, Debug)]
@@ -37,7 +63,11 @@ pub struct SolverOptions {
     pub absolute_tolerance: f64,
     /// Stop when the largest gradient component ‖Jᵀr‖∞ ≤ this.
     pub gradient_tolerance: f64,
-    /// LM: initial damping, relative to the diagonal of JᵀJ (Marquardt scaling).
+    /// LM: the damping matrix.
+    pub damping: Damping,
+    /// LM: how λ changes between steps.
+    pub lambda_schedule: LambdaSchedule,
+    /// LM: initial λ.
     pub initial_lambda: f64,
     /// LM: give up when the damping grows past this.
     pub max_lambda: f64,
@@ -53,6 +83,8 @@ impl Default for SolverOptions {
             relative_tolerance: 1e-6,
             absolute_tolerance: 1e-6,
             gradient_tolerance: 1e-12,
+            damping: Damping::Levenberg,
+            lambda_schedule: LambdaSchedule::Fixed(10.0),
             initial_lambda: 1e-5,
             max_lambda: 1e12,
             threads: 1,
@@ -74,10 +106,18 @@ impl SolverOptions {
             }
         }
         if !(self.initial_lambda.is_finite() && self.initial_lambda > 0.0) {
-            return Err(format!("initial_lambda must be > 0, got {}", self.initial_lambda));
+            return Err(format!(
+                "initial_lambda must be > 0, got {}",
+                self.initial_lambda
+            ));
         }
         if !(self.max_lambda > self.initial_lambda) {
             return Err("max_lambda must exceed initial_lambda".into());
+        }
+        if let LambdaSchedule::Fixed(f) = self.lambda_schedule {
+            if !(f.is_finite() && f > 1.0) {
+                return Err(format!("the fixed λ factor must be > 1, got {f}"));
+            }
         }
         if self.threads == 0 {
             return Err("threads must be ≥ 1".into());

@@ -28,7 +28,10 @@ pub enum Termination {
     /// GN: the step raised the cost; the previous estimate is kept.
     CostIncreased,
     /// The linear system could not be factorized at this variable.
-    NumericalFailure { key: String, detail: String },
+    NumericalFailure {
+        key: String,
+        detail: String,
+    },
 }
 
 impl Termination {
@@ -47,13 +50,21 @@ impl Termination {
 impl fmt::Display for Termination {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Termination::RelativeDecrease => f.write_str("converged: relative cost decrease below tolerance"),
-            Termination::AbsoluteDecrease => f.write_str("converged: absolute cost decrease below tolerance"),
+            Termination::RelativeDecrease => {
+                f.write_str("converged: relative cost decrease below tolerance")
+            }
+            Termination::AbsoluteDecrease => {
+                f.write_str("converged: absolute cost decrease below tolerance")
+            }
             Termination::GradientNorm => f.write_str("converged: gradient norm below tolerance"),
             Termination::ZeroCost => f.write_str("converged: zero cost"),
             Termination::MaxIterations => f.write_str("stopped: maximum iterations reached"),
-            Termination::NoDecrease => f.write_str("converged: no damping gives a further decrease"),
-            Termination::CostIncreased => f.write_str("stopped: Gauss-Newton step raised the cost (previous estimate kept)"),
+            Termination::NoDecrease => {
+                f.write_str("converged: no damping gives a further decrease")
+            }
+            Termination::CostIncreased => {
+                f.write_str("stopped: Gauss-Newton step raised the cost (previous estimate kept)")
+            }
             Termination::NumericalFailure { key, detail } => write!(f, "failed: {detail} at {key}"),
         }
     }
@@ -77,6 +88,9 @@ pub struct SolveReport {
     pub factors: usize,
     pub threads: usize,
     pub linearize_seconds: f64,
+    /// Ordering and symbolic factorization (once per solve).
+    pub symbolic_seconds: f64,
+    /// Numeric factorizations.
     pub factorize_seconds: f64,
     pub solve_seconds: f64,
     pub total_seconds: f64,
@@ -97,6 +111,7 @@ impl SolveReport {
             factors: 0,
             threads,
             linearize_seconds: 0.0,
+            symbolic_seconds: 0.0,
             factorize_seconds: 0.0,
             solve_seconds: 0.0,
             total_seconds: 0.0,
@@ -124,11 +139,19 @@ impl fmt::Display for SolveReport {
             "cost {:.9e} -> {:.9e} in {} iterations ({} linear solves)",
             self.initial_cost, self.final_cost, self.iterations, self.linear_solves
         )?;
-        writeln!(f, "{} variables, {} unknowns, {} factors, {} threads", self.variables, self.unknowns, self.factors, self.threads)?;
+        writeln!(
+            f,
+            "{} variables, {} unknowns, {} factors, {} threads",
+            self.variables, self.unknowns, self.factors, self.threads
+        )?;
         write!(
             f,
-            "time {:.3} s: linearize {:.3}, factorize {:.3}, solve {:.3}",
-            self.total_seconds, self.linearize_seconds, self.factorize_seconds, self.solve_seconds
+            "time {:.3} s: linearize {:.3}, symbolic {:.3}, factorize {:.3}, solve {:.3}",
+            self.total_seconds,
+            self.linearize_seconds,
+            self.symbolic_seconds,
+            self.factorize_seconds,
+            self.solve_seconds
         )
     }
 }

@@ -18,7 +18,10 @@ pub type BetweenSE2 = BetweenFactor<SE2, 3>;
 
 impl<G: LieGroup<N>, const N: usize> BetweenFactor<G, N> {
     pub fn new(from: TypedKey<G>, to: TypedKey<G>, measured: G) -> Self {
-        BetweenFactor { keys: [from.key(), to.key()], measured }
+        BetweenFactor {
+            keys: [from.key(), to.key()],
+            measured,
+        }
     }
 }
 

@@ -18,7 +18,10 @@ pub type PriorSE2 = PriorFactor<SE2, 3>;
 
 impl<G: LieGroup<N>, const N: usize> PriorFactor<G, N> {
     pub fn new(key: TypedKey<G>, measured: G) -> Self {
-        PriorFactor { keys: [key.key()], measured }
+        PriorFactor {
+            keys: [key.key()],
+            measured,
+        }
     }
 }
 
@@ -40,7 +43,8 @@ impl<G: LieGroup<N>, const N: usize> Factor for PriorFactor<G, N> {
         residual.copy_from(&r);
         if let Some(j) = jacobian {
             // Log(z⁻¹·x·Exp(δ)) ≈ r + Jr⁻¹(r)·δ
-            j.fixed_view_mut::<N, N>(0, 0).copy_from(&G::right_jacobian_inverse(&r));
+            j.fixed_view_mut::<N, N>(0, 0)
+                .copy_from(&G::right_jacobian_inverse(&r));
         }
         Ok(())
     }

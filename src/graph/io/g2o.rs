@@ -21,9 +21,16 @@ use crate::graph::{FactorGraph, FactorKind, Key, NoiseModel, Value, Values, SE2,
 #[derive(Debug, thiserror::Error)]
 pub enum G2oError {
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}:{line}: {message}")]
-    Parse { path: PathBuf, line: usize, message: String },
+    Parse {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
     #[error("{path}: {message}")]
     Invalid { path: PathBuf, message: String },
 }
@@ -73,7 +80,11 @@ struct Line<'a> {
 
 impl Line<'_> {
     fn err(&self, message: impl Into<String>) -> G2oError {
-        G2oError::Parse { path: self.path.to_path_buf(), line: self.number, message: message.into() }
+        G2oError::Parse {
+            path: self.path.to_path_buf(),
+            line: self.number,
+            message: message.into(),
+        }
     }
     fn expect_len(&self, n: usize, what: &str) -> Result<(), G2oError> {
         if self.tokens.len() != n {
@@ -87,16 +98,25 @@ impl Line<'_> {
         Ok(())
     }
     fn id(&self, i: usize) -> Result<u64, G2oError> {
-        self.tokens[i]
-            .parse::<u64>()
-            .map_err(|_| self.err(format!("field {i} of {}: expected a vertex id, found '{}'", self.tokens[0], self.tokens[i])))
+        self.tokens[i].parse::<u64>().map_err(|_| {
+            self.err(format!(
+                "field {i} of {}: expected a vertex id, found '{}'",
+                self.tokens[0], self.tokens[i]
+            ))
+        })
     }
     fn float(&self, i: usize) -> Result<f64, G2oError> {
-        let v = self.tokens[i]
-            .parse::<f64>()
-            .map_err(|_| self.err(format!("field {i} of {}: expected a number, found '{}'", self.tokens[0], self.tokens[i])))?;
+        let v = self.tokens[i].parse::<f64>().map_err(|_| {
+            self.err(format!(
+                "field {i} of {}: expected a number, found '{}'",
+                self.tokens[0], self.tokens[i]
+            ))
+        })?;
         if !v.is_finite() {
-            return Err(self.err(format!("field {i} of {}: '{}' is not finite", self.tokens[0], self.tokens[i])));
+            return Err(self.err(format!(
+                "field {i} of {}: '{}' is not finite",
+                self.tokens[0], self.tokens[i]
+            )));
         }
         Ok(v)
     }
@@ -138,7 +158,10 @@ impl G2oProblem {
     /// Reads a g2o file.
     pub fn read(path: impl AsRef<Path>) -> Result<Self, G2oError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| G2oError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| G2oError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Self::parse(path, &text)
     }
 
@@ -153,7 +176,11 @@ impl G2oProblem {
             if tokens.is_empty() || tokens[0].starts_with('#') {
                 continue;
             }
-            let line = Line { path, number: i + 1, tokens };
+            let line = Line {
+                path,
+                number: i + 1,
+                tokens,
+            };
             let tag = line.tokens[0];
             let this_dim = match tag {
                 "VERTEX_SE2" | "EDGE_SE2" => Some(Dimension::Two),
@@ -168,7 +195,9 @@ impl G2oProblem {
             if let Some(d) = this_dim {
                 match dimension {
                     None => dimension = Some(d),
-                    Some(prev) if prev != d => return Err(line.err("file mixes 2-D and 3-D records")),
+                    Some(prev) if prev != d => {
+                        return Err(line.err("file mixes 2-D and 3-D records"))
+                    }
                     _ => {}
                 }
             }
@@ -177,7 +206,10 @@ impl G2oProblem {
                     line.expect_len(5, "id x y theta")?;
                     let id = line.id(1)?;
                     let v = line.floats(2, 3)?;
-                    if vertices.insert(id, Value::SE2(SE2::new(v[0], v[1], v[2]))).is_some() {
+                    if vertices
+                        .insert(id, Value::SE2(SE2::new(v[0], v[1], v[2])))
+                        .is_some()
+                    {
                         return Err(line.err(format!("vertex {id} defined twice")));
                     }
                 }
@@ -185,7 +217,8 @@ impl G2oProblem {
                     line.expect_len(9, "id x y z qx qy qz qw")?;
                     let id = line.id(1)?;
                     let v = line.floats(2, 7)?;
-                    let pose = SE3::new(quaternion(&line, &v[3..7])?, Vector3::new(v[0], v[1], v[2]));
+                    let pose =
+                        SE3::new(quaternion(&line, &v[3..7])?, Vector3::new(v[0], v[1], v[2]));
                     if vertices.insert(id, Value::SE3(pose)).is_some() {
                         return Err(line.err(format!("vertex {id} defined twice")));
                     }
@@ -196,15 +229,30 @@ impl G2oProblem {
                     let v = line.floats(3, 9)?;
                     let measured = Value::SE2(SE2::new(v[0], v[1], v[2]));
                     let information = upper_triangular(&v[3..9], 3);
-                    edges.push(G2oEdge { from, to, measured, information, line: line.number });
+                    edges.push(G2oEdge {
+                        from,
+                        to,
+                        measured,
+                        information,
+                        line: line.number,
+                    });
                 }
                 "EDGE_SE3:QUAT" => {
                     line.expect_len(31, "id1 id2 x y z qx qy qz qw and 21 information entries")?;
                     let (from, to) = (line.id(1)?, line.id(2)?);
                     let v = line.floats(3, 28)?;
-                    let measured = Value::SE3(SE3::new(quaternion(&line, &v[3..7])?, Vector3::new(v[0], v[1], v[2])));
+                    let measured = Value::SE3(SE3::new(
+                        quaternion(&line, &v[3..7])?,
+                        Vector3::new(v[0], v[1], v[2]),
+                    ));
                     let information = permute(&upper_triangular(&v[7..28], 6), &SE3_PERMUTATION);
-                    edges.push(G2oEdge { from, to, measured, information, line: line.number });
+                    edges.push(G2oEdge {
+                        from,
+                        to,
+                        measured,
+                        information,
+                        line: line.number,
+                    });
                 }
                 "FIX" => {
                     if line.tokens.len() < 2 {
@@ -217,7 +265,10 @@ impl G2oProblem {
                 _ => unreachable!("tags are checked above"),
             }
         }
-        let invalid = |message: String| G2oError::Invalid { path: path.to_path_buf(), message };
+        let invalid = |message: String| G2oError::Invalid {
+            path: path.to_path_buf(),
+            message,
+        };
         let Some(dimension) = dimension else {
             return Err(invalid("no VERTEX or EDGE records".into()));
         };
@@ -238,18 +289,28 @@ impl G2oProblem {
                         return Err(G2oError::Parse {
                             path: path.to_path_buf(),
                             line: e.line,
-                            message: format!("edge refers to vertex {id}, which has no VERTEX line"),
+                            message: format!(
+                                "edge refers to vertex {id}, which has no VERTEX line"
+                            ),
                         });
                     }
                 }
             }
-            NoiseModel::from_information(&e.information).map_err(|err| G2oError::Parse {
-                path: path.to_path_buf(),
-                line: e.line,
-                message: format!("bad information matrix: {err}"),
+            NoiseModel::from_information_like_gtsam(&e.information).map_err(|err| {
+                G2oError::Parse {
+                    path: path.to_path_buf(),
+                    line: e.line,
+                    message: format!("bad information matrix: {err}"),
+                }
             })?;
         }
-        Ok(G2oProblem { path: path.to_path_buf(), dimension, vertices, edges, fixed })
+        Ok(G2oProblem {
+            path: path.to_path_buf(),
+            dimension,
+            vertices,
+            edges,
+            fixed,
+        })
     }
 
     /// Every vertex id that a VERTEX line or an edge names, sorted.
@@ -266,19 +327,45 @@ impl G2oProblem {
     pub fn graph(&self) -> Result<FactorGraph, G2oError> {
         let mut graph = FactorGraph::new();
         for e in &self.edges {
-            let noise = NoiseModel::from_information(&e.information).map_err(|err| G2oError::Parse {
-                path: self.path.clone(),
-                line: e.line,
-                message: format!("bad information matrix: {err}"),
-            })?;
-            let kind = if e.to == e.from + 1 { FactorKind::Odometry } else { FactorKind::LoopClosure };
+            let (noise, _) =
+                NoiseModel::from_information_like_gtsam(&e.information).map_err(|err| {
+                    G2oError::Parse {
+                        path: self.path.clone(),
+                        line: e.line,
+                        message: format!("bad information matrix: {err}"),
+                    }
+                })?;
+            let kind = if e.to == e.from + 1 {
+                FactorKind::Odometry
+            } else {
+                FactorKind::LoopClosure
+            };
             match e.measured {
-                Value::SE2(z) => graph.add(BetweenSE2::new(x2(e.from), x2(e.to), z), noise, None, kind),
-                Value::SE3(z) => graph.add(BetweenSE3::new(X(e.from), X(e.to), z), noise, None, kind),
+                Value::SE2(z) => {
+                    graph.add(BetweenSE2::new(x2(e.from), x2(e.to), z), noise, None, kind)
+                }
+                Value::SE3(z) => {
+                    graph.add(BetweenSE3::new(X(e.from), X(e.to), z), noise, None, kind)
+                }
                 _ => unreachable!("edges hold SE2 or SE3 measurements"),
             };
         }
         Ok(graph)
+    }
+
+    /// Lines of the edges whose information matrix is not positive definite (used
+    /// as GTSAM uses them; see [`NoiseModel::from_information_like_gtsam`]).
+    pub fn indefinite_edges(&self) -> Vec<usize> {
+        self.edges
+            .iter()
+            .filter(|e| {
+                !matches!(
+                    NoiseModel::from_information_like_gtsam(&e.information),
+                    Ok((_, true))
+                )
+            })
+            .map(|e| e.line)
+            .collect()
     }
 
     /// The VERTEX lines as `Values`.
@@ -308,10 +395,13 @@ impl G2oProblem {
         values.insert_value(vertex_key(ids[0]), current);
         for pair in ids.windows(2) {
             let (prev, id) = (pair[0], pair[1]);
-            let step = odometry.get(&(id - 1)).filter(|_| prev == id - 1).ok_or_else(|| G2oError::Invalid {
-                path: self.path.clone(),
-                message: format!("cannot chain odometry: no edge {} -> {id}", id - 1),
-            })?;
+            let step = odometry
+                .get(&(id - 1))
+                .filter(|_| prev == id - 1)
+                .ok_or_else(|| G2oError::Invalid {
+                    path: self.path.clone(),
+                    message: format!("cannot chain odometry: no edge {} -> {id}", id - 1),
+                })?;
             current = match (current, step) {
                 (Value::SE2(a), Value::SE2(b)) => Value::SE2(a.compose(b)),
                 (Value::SE3(a), Value::SE3(b)) => Value::SE3(a.compose(b)),
@@ -335,7 +425,11 @@ impl G2oProblem {
     /// The gauge to hold fixed: the FIX'ed vertices, else the smallest id.
     pub fn gauge_keys(&self) -> Vec<Key> {
         if self.fixed.is_empty() {
-            self.vertex_ids().first().map(|id| vertex_key(*id)).into_iter().collect()
+            self.vertex_ids()
+                .first()
+                .map(|id| vertex_key(*id))
+                .into_iter()
+                .collect()
         } else {
             self.fixed.iter().map(|id| vertex_key(*id)).collect()
         }
@@ -350,12 +444,22 @@ impl G2oProblem {
             let id = key.index();
             match value {
                 Value::SE2(p) => {
-                    let _ = writeln!(out, "VERTEX_SE2 {id} {} {} {}", p.translation.x, p.translation.y, p.theta());
+                    let _ = writeln!(
+                        out,
+                        "VERTEX_SE2 {id} {} {} {}",
+                        p.translation.x,
+                        p.translation.y,
+                        p.theta()
+                    );
                 }
                 Value::SE3(p) => {
                     let [w, x, y, z] = p.rotation.to_quaternion();
                     let t = p.translation;
-                    let _ = writeln!(out, "VERTEX_SE3:QUAT {id} {} {} {} {x} {y} {z} {w}", t.x, t.y, t.z);
+                    let _ = writeln!(
+                        out,
+                        "VERTEX_SE3:QUAT {id} {} {} {} {x} {y} {z} {w}",
+                        t.x, t.y, t.z
+                    );
                 }
                 _ => {}
             }
@@ -363,13 +467,25 @@ impl G2oProblem {
         for e in &self.edges {
             match &e.measured {
                 Value::SE2(z) => {
-                    let _ = write!(out, "EDGE_SE2 {} {} {} {} {}", e.from, e.to, z.translation.x, z.translation.y, z.theta());
+                    let _ = write!(
+                        out,
+                        "EDGE_SE2 {} {} {} {} {}",
+                        e.from,
+                        e.to,
+                        z.translation.x,
+                        z.translation.y,
+                        z.theta()
+                    );
                     write_upper(&mut out, &e.information);
                 }
                 Value::SE3(z) => {
                     let [w, x, y, zq] = z.rotation.to_quaternion();
                     let t = z.translation;
-                    let _ = write!(out, "EDGE_SE3:QUAT {} {} {} {} {} {x} {y} {zq} {w}", e.from, e.to, t.x, t.y, t.z);
+                    let _ = write!(
+                        out,
+                        "EDGE_SE3:QUAT {} {} {} {} {} {x} {y} {zq} {w}",
+                        e.from, e.to, t.x, t.y, t.z
+                    );
                     write_upper(&mut out, &permute(&e.information, &SE3_PERMUTATION));
                 }
                 _ => {}
@@ -384,8 +500,12 @@ impl G2oProblem {
     /// Writes the problem with `values` to `path` (atomically).
     pub fn write(&self, path: impl AsRef<Path>, values: &Values) -> Result<(), G2oError> {
         let path = path.as_ref();
-        super::write_atomically(path, self.to_g2o_string(values).as_bytes())
-            .map_err(|source| G2oError::Io { path: path.to_path_buf(), source })
+        super::write_atomically(path, self.to_g2o_string(values).as_bytes()).map_err(|source| {
+            G2oError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
+        })
     }
 }
 
@@ -414,10 +534,18 @@ mod tests {
         assert!(err.contains("expects 11 fields"), "{err}");
 
         let err = parse("VERTEX_SE2 0 0 zero 0\n").unwrap_err().to_string();
-        assert!(err.contains("test.g2o:1") && err.contains("expected a number, found 'zero'"), "{err}");
+        assert!(
+            err.contains("test.g2o:1") && err.contains("expected a number, found 'zero'"),
+            "{err}"
+        );
 
-        let err = parse("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 7 1 0 0 1 0 0 1 0 1\n").unwrap_err().to_string();
-        assert!(err.contains("test.g2o:2") && err.contains("vertex 7"), "{err}");
+        let err = parse("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 7 1 0 0 1 0 0 1 0 1\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("test.g2o:2") && err.contains("vertex 7"),
+            "{err}"
+        );
 
         let err = parse("VERTEX_XY 0 0 0\n").unwrap_err().to_string();
         assert!(err.contains("unknown record 'VERTEX_XY'"), "{err}");
@@ -426,11 +554,16 @@ mod tests {
     #[test]
     fn se3_information_is_permuted_to_rotation_first() {
         // Information diag in g2o order [t, q] = (1, 2, 3, 4, 5, 6).
-        let mut text = String::from("VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 1 0 0 0 0 0 1\n");
+        let mut text =
+            String::from("VERTEX_SE3:QUAT 0 0 0 0 0 0 0 1\nVERTEX_SE3:QUAT 1 1 0 0 0 0 0 1\n");
         text.push_str("EDGE_SE3:QUAT 0 1 1 0 0 0 0 0 1");
         for r in 0..6 {
             for c in r..6 {
-                text.push_str(if r == c { [" 1", " 2", " 3", " 4", " 5", " 6"][r] } else { " 0" });
+                text.push_str(if r == c {
+                    [" 1", " 2", " 3", " 4", " 5", " 6"][r]
+                } else {
+                    " 0"
+                });
             }
         }
         text.push('\n');

@@ -15,7 +15,9 @@ use super::Variable;
 
 /// What the generic prior and between factors need of a matrix Lie group with an
 /// N-dimensional tangent space.
-pub trait LieGroup<const N: usize>: Variable + Copy + Send + Sync + std::fmt::Debug + 'static {
+pub trait LieGroup<const N: usize>:
+    Variable + Copy + Send + Sync + std::fmt::Debug + 'static
+{
     /// self⁻¹ · other.
     fn between(&self, other: &Self) -> Self;
     fn log(&self) -> SVector<f64, N>;

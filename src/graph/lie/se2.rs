@@ -27,7 +27,10 @@ pub fn wrap_angle(theta: f64) -> f64 {
 fn v_coefficients(theta: f64) -> (f64, f64) {
     if theta.abs() < 1e-2 {
         let t2 = theta * theta;
-        (1.0 - t2 / 6.0 + t2 * t2 / 120.0, theta * (0.5 - t2 / 24.0 + t2 * t2 / 720.0))
+        (
+            1.0 - t2 / 6.0 + t2 * t2 / 120.0,
+            theta * (0.5 - t2 / 24.0 + t2 * t2 / 720.0),
+        )
     } else {
         (theta.sin() / theta, (1.0 - theta.cos()) / theta)
     }
@@ -35,11 +38,17 @@ fn v_coefficients(theta: f64) -> (f64, f64) {
 
 impl SE2 {
     pub fn identity() -> Self {
-        SE2 { theta: 0.0, translation: Vector2::zeros() }
+        SE2 {
+            theta: 0.0,
+            translation: Vector2::zeros(),
+        }
     }
 
     pub fn new(x: f64, y: f64, theta: f64) -> Self {
-        SE2 { theta: wrap_angle(theta), translation: Vector2::new(x, y) }
+        SE2 {
+            theta: wrap_angle(theta),
+            translation: Vector2::new(x, y),
+        }
     }
 
     pub fn theta(&self) -> f64 {
@@ -53,7 +62,10 @@ impl SE2 {
 
     pub fn inverse(&self) -> Self {
         let rt = self.rotation_matrix().transpose();
-        SE2 { theta: wrap_angle(-self.theta), translation: -(rt * self.translation) }
+        SE2 {
+            theta: wrap_angle(-self.theta),
+            translation: -(rt * self.translation),
+        }
     }
 
     pub fn compose(&self, other: &SE2) -> Self {
@@ -79,7 +91,10 @@ impl SE2 {
     pub fn exp(xi: &Vector3<f64>) -> Self {
         let (a, b) = v_coefficients(xi.z);
         let v = Matrix2::new(a, -b, b, a);
-        SE2 { theta: wrap_angle(xi.z), translation: v * Vector2::new(xi.x, xi.y) }
+        SE2 {
+            theta: wrap_angle(xi.z),
+            translation: v * Vector2::new(xi.x, xi.y),
+        }
     }
 
     pub fn log(&self) -> Vector3<f64> {
@@ -87,14 +102,28 @@ impl SE2 {
         // V⁻¹ = [[a, b], [−b, a]] / (a² + b²)
         let det = a * a + b * b;
         let t = self.translation;
-        Vector3::new((a * t.x + b * t.y) / det, (-b * t.x + a * t.y) / det, self.theta)
+        Vector3::new(
+            (a * t.x + b * t.y) / det,
+            (-b * t.x + a * t.y) / det,
+            self.theta,
+        )
     }
 
     /// Ad_T in (ρ, θ) order.
     pub fn adjoint(&self) -> Matrix3<f64> {
         let r = self.rotation_matrix();
         let t = self.translation;
-        Matrix3::new(r[(0, 0)], r[(0, 1)], t.y, r[(1, 0)], r[(1, 1)], -t.x, 0.0, 0.0, 1.0)
+        Matrix3::new(
+            r[(0, 0)],
+            r[(0, 1)],
+            t.y,
+            r[(1, 0)],
+            r[(1, 1)],
+            -t.x,
+            0.0,
+            0.0,
+            1.0,
+        )
     }
 
     /// Right Jacobian (Solà et al. 2018, eq. 163).
@@ -104,7 +133,10 @@ impl SE2 {
         // (θ − sin θ)/θ² and (1 − cos θ)/θ², stable near 0.
         let (c, d) = if th.abs() < 1e-2 {
             let t2 = th * th;
-            (th * (1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0), 0.5 - t2 / 24.0 + t2 * t2 / 720.0)
+            (
+                th * (1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0),
+                0.5 - t2 / 24.0 + t2 * t2 / 720.0,
+            )
         } else {
             ((th - th.sin()) / (th * th), (1.0 - th.cos()) / (th * th))
         };
@@ -118,6 +150,16 @@ impl SE2 {
         let det = a * a + b * b;
         let a_inv = Matrix2::new(a, -b, b, a) / det;
         let c = a_inv * Vector2::new(jr[(0, 2)], jr[(1, 2)]);
-        Matrix3::new(a_inv[(0, 0)], a_inv[(0, 1)], -c.x, a_inv[(1, 0)], a_inv[(1, 1)], -c.y, 0.0, 0.0, 1.0)
+        Matrix3::new(
+            a_inv[(0, 0)],
+            a_inv[(0, 1)],
+            -c.x,
+            a_inv[(1, 0)],
+            a_inv[(1, 1)],
+            -c.y,
+            0.0,
+            0.0,
+            1.0,
+        )
     }
 }

@@ -29,7 +29,9 @@ fn barfoot_q(rho: &Vector3<f64>, phi: &Vector3<f64>) -> Matrix3<f64> {
         let (s, c) = theta.sin_cos();
         let c1 = (theta - s) / (t2 * theta);
         let c2 = (0.5 * t2 + c - 1.0) / (t2 * t2);
-        let c3 = 0.5 * ((1.0 - 0.5 * t2 - c) / (t2 * t2) - 3.0 * (theta - s - t2 * theta / 6.0) / (t2 * t2 * theta));
+        let c3 = 0.5
+            * ((1.0 - 0.5 * t2 - c) / (t2 * t2)
+                - 3.0 * (theta - s - t2 * theta / 6.0) / (t2 * t2 * theta));
         (c1, c2, c3)
     };
     let p = hat(phi);
@@ -46,16 +48,25 @@ fn block(m: &mut Matrix6<f64>, row: usize, col: usize, b: &Matrix3<f64>) {
 
 impl SE3 {
     pub fn identity() -> Self {
-        SE3 { rotation: SO3::identity(), translation: Vector3::zeros() }
+        SE3 {
+            rotation: SO3::identity(),
+            translation: Vector3::zeros(),
+        }
     }
 
     pub fn new(rotation: SO3, translation: Vector3<f64>) -> Self {
-        SE3 { rotation, translation }
+        SE3 {
+            rotation,
+            translation,
+        }
     }
 
     pub fn inverse(&self) -> Self {
         let r_inv = self.rotation.inverse();
-        SE3 { rotation: r_inv, translation: -r_inv.act(&self.translation) }
+        SE3 {
+            rotation: r_inv,
+            translation: -r_inv.act(&self.translation),
+        }
     }
 
     /// self · other.
@@ -83,7 +94,10 @@ impl SE3 {
     pub fn exp(xi: &Vector6<f64>) -> Self {
         let w = xi.fixed_rows::<3>(0).into_owned();
         let rho = xi.fixed_rows::<3>(3).into_owned();
-        SE3 { rotation: SO3::exp(&w), translation: SO3::left_jacobian(&w) * rho }
+        SE3 {
+            rotation: SO3::exp(&w),
+            translation: SO3::left_jacobian(&w) * rho,
+        }
     }
 
     pub fn log(&self) -> Vector6<f64> {

@@ -29,7 +29,10 @@ fn coefficients(theta: f64) -> (f64, f64) {
         )
     } else {
         let t2 = theta * theta;
-        ((1.0 - theta.cos()) / t2, (theta - theta.sin()) / (t2 * theta))
+        (
+            (1.0 - theta.cos()) / t2,
+            (theta - theta.sin()) / (t2 * theta),
+        )
     }
 }
 
@@ -45,7 +48,9 @@ fn inverse_coefficient(theta: f64) -> f64 {
 
 impl SO3 {
     pub fn identity() -> Self {
-        SO3 { matrix: Matrix3::identity() }
+        SO3 {
+            matrix: Matrix3::identity(),
+        }
     }
 
     /// Wraps a matrix that the caller knows to be a rotation.
@@ -63,18 +68,23 @@ impl SO3 {
         if (u * v_t).determinant() < 0.0 {
             d[(2, 2)] = -1.0;
         }
-        SO3 { matrix: u * d * v_t }
+        SO3 {
+            matrix: u * d * v_t,
+        }
     }
 
     /// From a unit quaternion (w, x, y, z); normalised first.
     pub fn from_quaternion(w: f64, x: f64, y: f64, z: f64) -> Self {
         let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
-        SO3 { matrix: q.to_rotation_matrix().into_inner() }
+        SO3 {
+            matrix: q.to_rotation_matrix().into_inner(),
+        }
     }
 
     /// The unit quaternion (w, x, y, z) with w ≥ 0.
     pub fn to_quaternion(&self) -> [f64; 4] {
-        let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(self.matrix));
+        let q =
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(self.matrix));
         let s = if q.w < 0.0 { -1.0 } else { 1.0 };
         [s * q.w, s * q.i, s * q.j, s * q.k]
     }
@@ -84,11 +94,15 @@ impl SO3 {
     }
 
     pub fn inverse(&self) -> Self {
-        SO3 { matrix: self.matrix.transpose() }
+        SO3 {
+            matrix: self.matrix.transpose(),
+        }
     }
 
     pub fn compose(&self, other: &SO3) -> Self {
-        SO3 { matrix: self.matrix * other.matrix }
+        SO3 {
+            matrix: self.matrix * other.matrix,
+        }
     }
 
     /// R·v.
@@ -101,12 +115,17 @@ impl SO3 {
         let theta = w.norm();
         let (a, b) = if theta < SMALL_ANGLE {
             let t2 = theta * theta;
-            (1.0 - t2 / 6.0 + t2 * t2 / 120.0, 0.5 - t2 / 24.0 + t2 * t2 / 720.0)
+            (
+                1.0 - t2 / 6.0 + t2 * t2 / 120.0,
+                0.5 - t2 / 24.0 + t2 * t2 / 720.0,
+            )
         } else {
             (theta.sin() / theta, (1.0 - theta.cos()) / (theta * theta))
         };
         let k = hat(w);
-        SO3 { matrix: Matrix3::identity() + k * a + k * k * b }
+        SO3 {
+            matrix: Matrix3::identity() + k * a + k * k * b,
+        }
     }
 
     /// Log(R) as a rotation vector with |ω| ≤ π, through the quaternion, which is

@@ -3,13 +3,15 @@
 //! buffer that is reused.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltError;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::perm::PermRef;
 use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
 };
-use faer::linalg::cholesky::llt::factor::LltError;
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
@@ -55,8 +57,14 @@ fn block_amd(pattern: &BlockPattern) -> Result<(Vec<usize>, Vec<usize>), Cholesk
     let mut perm_inv = vec![0usize; nb];
     let sym = SymbolicSparseColMatRef::new_checked(nb, nb, &col_ptr, None, &row_idx);
     let mut mem = MemBuffer::new(amd::order_scratch::<usize>(nb, row_idx.len()));
-    amd::order(&mut perm, &mut perm_inv, sym, amd::Control::default(), MemStack::new(&mut mem))
-        .map_err(|e| CholeskyError::Internal(format!("{e:?}")))?;
+    amd::order(
+        &mut perm,
+        &mut perm_inv,
+        sym,
+        amd::Control::default(),
+        MemStack::new(&mut mem),
+    )
+    .map_err(|e| CholeskyError::Internal(format!("{e:?}")))?;
     let (dims, offsets) = (pattern.dims(), pattern.offsets());
     let mut fwd = Vec::with_capacity(pattern.size());
     for &b in &perm {
@@ -82,10 +90,19 @@ impl SparseCholesky {
             sym,
             Side::Upper,
             SymmetricOrdering::Custom(perm_ref),
-            CholeskySymbolicParams::default(),
+            CholeskySymbolicParams {
+                // Block-structured systems (6×6 pose blocks) factor 2–3× faster
+                // supernodally even where faer's flop heuristic picks simplicial.
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                ..Default::default()
+            },
         )
         .map_err(|e| CholeskyError::Internal(format!("{e:?}")))?;
-        let par = if threads > 1 { Par::rayon(threads) } else { Par::Seq };
+        let par = if threads > 1 {
+            Par::rayon(threads)
+        } else {
+            Par::Seq
+        };
         let req = StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
             symbolic.solve_in_place_scratch::<f64>(1, par),
@@ -115,7 +132,10 @@ impl SparseCholesky {
             &mut self.l_values,
             a,
             Side::Upper,
-            LltRegularization { dynamic_regularization_delta: 0.0, dynamic_regularization_epsilon: 0.0 },
+            LltRegularization {
+                dynamic_regularization_delta: 0.0,
+                dynamic_regularization_epsilon: 0.0,
+            },
             self.par,
             MemStack::new(&mut self.mem),
             Default::default(),
@@ -125,9 +145,9 @@ impl SparseCholesky {
                 self.factorized = true;
                 Ok(())
             }
-            Err(LltError::NonPositivePivot { index }) => {
-                Err(CholeskyError::NotPositiveDefinite { scalar: self.perm.get(index).copied().unwrap_or(index) })
-            }
+            Err(LltError::NonPositivePivot { index }) => Err(CholeskyError::NotPositiveDefinite {
+                scalar: self.perm.get(index).copied().unwrap_or(index),
+            }),
         }
     }
 
@@ -135,11 +155,15 @@ impl SparseCholesky {
     /// `rhs` (ncols ≤ 3); the last `factorize` must have succeeded.
     pub fn solve_in_place(&mut self, rhs: &mut [f64], ncols: usize) -> Result<(), CholeskyError> {
         if !self.factorized {
-            return Err(CholeskyError::Internal("solve before a successful factorization".into()));
+            return Err(CholeskyError::Internal(
+                "solve before a successful factorization".into(),
+            ));
         }
         let n = self.col_ptr.len() - 1;
         if rhs.len() != n * ncols || ncols > 3 {
-            return Err(CholeskyError::Internal("right-hand side has the wrong size".into()));
+            return Err(CholeskyError::Internal(
+                "right-hand side has the wrong size".into(),
+            ));
         }
         let llt = LltRef::new(&self.symbolic, &self.l_values);
         let x = MatMut::from_column_major_slice_mut(rhs, n, ncols);

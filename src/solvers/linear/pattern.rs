@@ -70,7 +70,13 @@ impl BlockPattern {
             }
             columns.push(col);
         }
-        BlockPattern { dims, offsets, columns, col_ptr, row_idx }
+        BlockPattern {
+            dims,
+            offsets,
+            columns,
+            col_ptr,
+            row_idx,
+        }
     }
 
     pub fn block_count(&self) -> usize {
@@ -106,7 +112,11 @@ impl BlockPattern {
         let (r, c) = if a <= b { (a, b) } else { (b, a) };
         let col = &self.columns[c];
         let i = col.binary_search_by_key(&r, |(row, _)| *row).ok()?;
-        Some(BlockSlot { row_block: r, col_block: c, prefix: col[i].1 })
+        Some(BlockSlot {
+            row_block: r,
+            col_block: c,
+            prefix: col[i].1,
+        })
     }
 
     /// Adds the block `m(i, j)` (i < dims[r], j < dims[c], column-major accessor)
