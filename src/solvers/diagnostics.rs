@@ -103,7 +103,8 @@ fn check_gauge(
 pub fn check_rank(graph: &FactorGraph, ne: &NormalEquations) -> Result<(), SolverError> {
     let pattern = &ne.pattern;
     let (dims, offsets) = (pattern.dims(), pattern.offsets());
-    for (b, key) in ne.keys.iter().enumerate() {
+    for (b, &var) in ne.variable_of_block.iter().enumerate() {
+        let key = &ne.keys[var];
         let d = dims[b];
         let mut block = DMatrix::zeros(d, d);
         // The diagonal block ends every scalar column of its block column.

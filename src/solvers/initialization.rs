@@ -70,9 +70,10 @@ fn solve_linear(
                 continue;
             }
             let rhs = -(ap.transpose() * &wc);
+            let off = pattern.offsets()[up];
             for col in 0..ncols {
                 for r in 0..d {
-                    b[col * n + up * d + r] += rhs[(r, col)];
+                    b[col * n + off + r] += rhs[(r, col)];
                 }
             }
             for &(q, aq) in &terms {
@@ -99,7 +100,7 @@ fn solve_linear(
     Ok((0..nodes)
         .map(|node| match known.get(&node) {
             Some(x) => x.clone(),
-            None => DMatrix::from_fn(d, ncols, |r, col| b[col * n + unknown_of[node] * d + r]),
+            None => DMatrix::from_fn(d, ncols, |r, col| b[col * n + pattern.offsets()[unknown_of[node]] + r]),
         })
         .collect())
 }

@@ -87,16 +87,14 @@ pub fn optimize(
     let start = Instant::now();
     options.validate().map_err(SolverError::Options)?;
     diagnostics::check_structure(graph, initial, fixed)?;
-    let free: Vec<Key> = initial.keys().filter(|k| !fixed.contains(k)).collect();
-
     let mut report = SolveReport::new(options.method, options.threads);
-    report.variables = free.len();
     report.factors = graph.len();
 
     let t = Instant::now();
-    let mut ne = NormalEquations::new(graph, initial, free, options.threads)?;
+    let (mut ne, mut state) = NormalEquations::new(graph, initial, |k| fixed.contains(&k), options.threads)?;
+    report.variables = ne.variable_of_block.len();
     report.unknowns = ne.pattern.size();
-    ne.linearize(graph, initial)?;
+    ne.linearize(graph, &state)?;
     SolveReport::add(&mut report.linearize_seconds, t.elapsed());
     diagnostics::check_rank(graph, &ne)?;
 
@@ -107,7 +105,6 @@ pub fn optimize(
         SparseCholesky::new(&ne.pattern, 1).map_err(|e| pivot_error(graph, &ne, e))?;
     SolveReport::add(&mut report.symbolic_seconds, t.elapsed());
 
-    let mut values = initial.clone();
     let mut cost = ne.cost;
     report.initial_cost = cost;
     report.cost_history.push(cost);
@@ -168,7 +165,7 @@ pub fn optimize(
             SolveReport::add(&mut report.solve_seconds, t.elapsed());
 
             let t = Instant::now();
-            let candidate = ne.retract(&values, &delta);
+            let candidate = ne.retract(&state, &delta);
             let candidate_cost = ne.cost(graph, &candidate)?;
             SolveReport::add(&mut report.linearize_seconds, t.elapsed());
 
@@ -200,7 +197,7 @@ pub fn optimize(
         report.iterations += 1;
         report.cost_history.push(new_cost);
         let decrease = cost - new_cost;
-        values = new_values;
+        state = new_values;
         let old_cost = cost;
         cost = new_cost;
         if decrease <= options.absolute_tolerance {
@@ -210,11 +207,11 @@ pub fn optimize(
             break Termination::RelativeDecrease;
         }
         let t = Instant::now();
-        ne.linearize(graph, &values)?;
+        ne.linearize(graph, &state)?;
         SolveReport::add(&mut report.linearize_seconds, t.elapsed());
     };
     report.termination = termination;
     report.final_cost = cost;
     report.total_seconds = start.elapsed().as_secs_f64();
-    Ok(Solution { values, report })
+    Ok(Solution { values: ne.values(&state), report })
 }

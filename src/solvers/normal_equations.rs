@@ -1,24 +1,27 @@
 //! The Gauss-Newton normal equations JᵀJ·δ = −Jᵀr of a factor graph, assembled in
 //! a block pattern that is computed once per solve.
 //!
-//! Free variables are ordered by key; fixed ones keep their values and get no
-//! columns. Each factor is linearized into its own buffer (in parallel when asked),
-//! then added into the matrix in factor order, so the result is bit-identical for
-//! any thread count.
-
-use std::collections::BTreeMap;
+//! The estimate is held as a `Vec<Value>` in key order (the solver's `State`), so
+//! factors find their variables by index, not by map lookup. Free variables get a
+//! block each; fixed ones keep their values and get no columns. Each factor is
+//! linearized into its own buffer (in parallel when asked), then added into the
+//! matrix in factor order, so the result is bit-identical for any thread count.
 
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 use super::linear::{BlockPattern, BlockSlot};
 use super::SolverError;
-use crate::graph::{FactorGraph, Key, Value, Values, Whitened};
+use crate::graph::{FactorEntry, FactorGraph, Key, Value, Values, Whitened};
 
-/// Where one factor's Jacobian blocks go.
+/// The variables being solved, in key order.
+pub type State = Vec<Value>;
+
+/// Where one factor's variables and Jacobian blocks go.
 struct FactorLayout {
-    /// Column offset in the factor's Jacobian and block index of each free
-    /// variable: (column offset, dim, block).
+    /// Index into the state of each of the factor's keys.
+    variables: Vec<usize>,
+    /// (column offset in the factor's Jacobian, dim, block) per free variable.
     free: Vec<(usize, usize, usize)>,
     /// (i, j, slot) for i ≤ j indices into `free`.
     slots: Vec<(usize, usize, BlockSlot)>,
@@ -30,12 +33,18 @@ struct Workspace {
     /// JᵀJ and Jᵀr of this factor (all its columns).
     hessian: DMatrix<f64>,
     gradient: DVector<f64>,
+    /// Residual buffer for cost-only evaluation.
+    residual: DVector<f64>,
 }
 
 /// The linearized system at one estimate.
 pub struct NormalEquations {
+    /// Every key of the state, sorted.
     pub keys: Vec<Key>,
-    pub index: BTreeMap<Key, usize>,
+    /// Block of each state variable (None: fixed).
+    pub block_of: Vec<Option<usize>>,
+    /// State index of each block.
+    pub variable_of_block: Vec<usize>,
     pub pattern: BlockPattern,
     layouts: Vec<FactorLayout>,
     workspaces: Vec<Workspace>,
@@ -47,64 +56,69 @@ pub struct NormalEquations {
     pool: Option<rayon::ThreadPool>,
 }
 
+fn gather<'a>(state: &'a [Value], variables: &[usize]) -> Vec<&'a Value> {
+    variables.iter().map(|&i| &state[i]).collect()
+}
+
 impl NormalEquations {
-    /// Lays out the system for `graph`, with `free` the variables to solve for
-    /// (sorted), every other key a constant.
+    /// Lays out the system for `graph` at `values`; `is_fixed` keys are constants.
+    /// Returns the system and the initial state.
     pub fn new(
         graph: &FactorGraph,
         values: &Values,
-        free: Vec<Key>,
+        is_fixed: impl Fn(Key) -> bool,
         threads: usize,
-    ) -> Result<Self, SolverError> {
-        let index: BTreeMap<Key, usize> = free.iter().enumerate().map(|(i, k)| (*k, i)).collect();
-        let mut dims = Vec::with_capacity(free.len());
-        for k in &free {
-            dims.push(values.value(*k).ok_or(SolverError::MissingValue(*k))?.dim());
+    ) -> Result<(Self, State), SolverError> {
+        let keys: Vec<Key> = values.keys().collect();
+        let state: State = values.iter().map(|(_, v)| *v).collect();
+        let mut block_of = vec![None; keys.len()];
+        let mut variable_of_block = Vec::new();
+        let mut dims = Vec::new();
+        for (i, k) in keys.iter().enumerate() {
+            if !is_fixed(*k) {
+                block_of[i] = Some(dims.len());
+                variable_of_block.push(i);
+                dims.push(state[i].dim());
+            }
         }
         let mut layouts = Vec::with_capacity(graph.len());
         let mut workspaces = Vec::with_capacity(graph.len());
         let mut pairs = Vec::new();
         for entry in graph.entries() {
-            let mut free_vars = Vec::new();
+            let mut variables = Vec::with_capacity(entry.factor.keys().len());
+            let mut free = Vec::new();
             let mut col = 0;
             for k in entry.factor.keys() {
-                let d = values.value(*k).ok_or(SolverError::MissingValue(*k))?.dim();
-                if let Some(&b) = index.get(k) {
-                    free_vars.push((col, d, b));
+                let i = keys.binary_search(k).map_err(|_| SolverError::MissingValue(*k))?;
+                variables.push(i);
+                let d = state[i].dim();
+                if let Some(b) = block_of[i] {
+                    free.push((col, d, b));
                 }
                 col += d;
             }
-            for (i, a) in free_vars.iter().enumerate() {
-                for b in &free_vars[i..] {
+            for (i, a) in free.iter().enumerate() {
+                for b in &free[i..] {
                     pairs.push((a.2, b.2));
                 }
             }
             let m = entry.factor.residual_dim();
             workspaces.push(Workspace {
-                whitened: Whitened {
-                    residual: DVector::zeros(m),
-                    jacobian: DMatrix::zeros(m, col),
-                    cost: 0.0,
-                },
+                whitened: Whitened { residual: DVector::zeros(m), jacobian: DMatrix::zeros(m, col), cost: 0.0 },
                 hessian: DMatrix::zeros(col, col),
                 gradient: DVector::zeros(col),
+                residual: DVector::zeros(m),
             });
-            layouts.push(FactorLayout {
-                free: free_vars,
-                slots: Vec::new(),
-            });
+            layouts.push(FactorLayout { variables, free, slots: Vec::new() });
         }
         let pattern = BlockPattern::new(dims, pairs);
         for layout in &mut layouts {
             for i in 0..layout.free.len() {
                 for j in i..layout.free.len() {
-                    let (bi, bj) = (layout.free[i].2, layout.free[j].2);
-                    // Orient so the slot's row block is the smaller index.
-                    let (a, b) = if bi <= bj { (i, j) } else { (j, i) };
                     let slot = pattern
-                        .slot(bi, bj)
+                        .slot(layout.free[i].2, layout.free[j].2)
                         .ok_or_else(|| SolverError::Internal("pattern lacks a block".into()))?;
-                    layout.slots.push((a, b, slot));
+                    layout.slots.push((i, j, slot));
                 }
             }
         }
@@ -118,11 +132,11 @@ impl NormalEquations {
         } else {
             None
         };
-        let n = pattern.size();
-        let nnz = pattern.nnz();
-        Ok(NormalEquations {
-            keys: free,
-            index,
+        let (n, nnz) = (pattern.size(), pattern.nnz());
+        let ne = NormalEquations {
+            keys,
+            block_of,
+            variable_of_block,
             pattern,
             layouts,
             workspaces,
@@ -130,98 +144,77 @@ impl NormalEquations {
             gradient: vec![0.0; n],
             cost: 0.0,
             pool,
-        })
-    }
-
-    pub fn pool(&self) -> Option<&rayon::ThreadPool> {
-        self.pool.as_ref()
-    }
-
-    /// The total cost at `values`, summed in factor order (no Jacobians).
-    pub fn cost(&self, graph: &FactorGraph, values: &Values) -> Result<f64, SolverError> {
-        let entries = graph.entries();
-        let eval = |i: usize| -> Result<f64, SolverError> {
-            entries[i]
-                .cost(values)
-                .map_err(|source| SolverError::Factor {
-                    index: i,
-                    kind: entries[i].kind,
-                    source,
-                })
         };
-        let costs: Vec<Result<f64, SolverError>> = match &self.pool {
-            Some(pool) => pool.install(|| (0..entries.len()).into_par_iter().map(eval).collect()),
-            None => (0..entries.len()).map(eval).collect(),
-        };
-        let mut total = 0.0;
-        for c in costs {
-            total += c?;
-        }
-        Ok(total)
+        Ok((ne, state))
     }
 
-    /// Linearizes every factor at `values` and assembles JᵀJ, Jᵀr and the cost.
-    pub fn linearize(&mut self, graph: &FactorGraph, values: &Values) -> Result<(), SolverError> {
+    /// Runs `f` over every (factor, layout, workspace), in parallel when a pool exists.
+    fn for_each_factor<F>(&mut self, graph: &FactorGraph, f: F) -> Result<(), SolverError>
+    where
+        F: Fn(usize, &FactorEntry, &FactorLayout, &mut Workspace) -> Result<(), SolverError> + Sync,
+    {
         let entries = graph.entries();
-        let work = |(i, ws): (usize, &mut Workspace)| -> Result<(), SolverError> {
-            let entry = &entries[i];
-            let fail = |source| SolverError::Factor {
-                index: i,
-                kind: entry.kind,
-                source,
-            };
-            let keys = entry.factor.keys();
-            let vals = keys
-                .iter()
-                .map(|k| values.value(*k).ok_or(SolverError::MissingValue(*k)))
-                .collect::<Result<Vec<&Value>, _>>()?;
+        let layouts = &self.layouts;
+        let run = |(i, ws): (usize, &mut Workspace)| f(i, &entries[i], &layouts[i], ws);
+        let results: Vec<Result<(), SolverError>> = match &self.pool {
+            Some(pool) => pool.install(|| self.workspaces.par_iter_mut().enumerate().map(run).collect()),
+            None => self.workspaces.iter_mut().enumerate().map(run).collect(),
+        };
+        results.into_iter().collect()
+    }
+
+    /// The total cost at `state`, summed in factor order (no Jacobians).
+    pub fn cost(&mut self, graph: &FactorGraph, state: &[Value]) -> Result<f64, SolverError> {
+        self.for_each_factor(graph, |i, entry, layout, ws| {
+            let vals = gather(state, &layout.variables);
+            entry
+                .factor
+                .evaluate(&vals, &mut ws.residual, None)
+                .map_err(|source| SolverError::Factor { index: i, kind: entry.kind, source })?;
+            entry.noise.whiten_in_place(&mut ws.residual);
+            ws.whitened.cost = crate::graph::robust::loss(entry.kernel.as_ref(), ws.residual.norm());
+            Ok(())
+        })?;
+        Ok(self.workspaces.iter().map(|w| w.whitened.cost).sum())
+    }
+
+    /// Linearizes every factor at `state` and assembles JᵀJ, Jᵀr and the cost.
+    pub fn linearize(&mut self, graph: &FactorGraph, state: &[Value]) -> Result<(), SolverError> {
+        self.for_each_factor(graph, |i, entry, layout, ws| {
+            let vals = gather(state, &layout.variables);
             entry
                 .linearize_into(&vals, &mut ws.whitened)
-                .map_err(fail)?;
+                .map_err(|source| SolverError::Factor { index: i, kind: entry.kind, source })?;
             let w = &ws.whitened;
             if !w.cost.is_finite() || w.jacobian.iter().any(|v| !v.is_finite()) {
+                let keys = entry.factor.keys();
                 return Err(SolverError::NonFinite {
-                    what: format!(
-                        "factor {i} ({}) on {} has a non-finite residual or Jacobian",
-                        entry.kind,
-                        key_list(keys)
-                    ),
+                    what: format!("factor {i} ({}) on {} has a non-finite residual or Jacobian", entry.kind, key_list(keys)),
                 });
             }
             w.jacobian.tr_mul_to(&w.jacobian, &mut ws.hessian);
             w.jacobian.tr_mul_to(&w.residual, &mut ws.gradient);
             Ok(())
-        };
-        let results: Vec<Result<(), SolverError>> = match &self.pool {
-            Some(pool) => pool.install(|| {
-                self.workspaces
-                    .par_iter_mut()
-                    .enumerate()
-                    .map(work)
-                    .collect()
-            }),
-            None => self.workspaces.iter_mut().enumerate().map(work).collect(),
-        };
-        for r in results {
-            r?;
-        }
+        })?;
         // Sequential assembly in factor order: same bits for any thread count.
         self.hessian.iter_mut().for_each(|v| *v = 0.0);
         self.gradient.iter_mut().for_each(|v| *v = 0.0);
         let mut cost = 0.0;
-        let offsets = self.pattern.offsets().to_vec();
+        let offsets = self.pattern.offsets();
         for (layout, ws) in self.layouts.iter().zip(&self.workspaces) {
             cost += ws.whitened.cost;
             for &(col, d, b) in &layout.free {
-                for k in 0..d {
-                    self.gradient[offsets[b] + k] += ws.gradient[col + k];
+                let g = &mut self.gradient[offsets[b]..offsets[b] + d];
+                for (k, v) in g.iter_mut().enumerate() {
+                    *v += ws.gradient[col + k];
                 }
             }
+            let h = &ws.hessian;
+            let rows = h.nrows();
+            let hs = h.as_slice();
             for &(a, b, slot) in &layout.slots {
                 let (ca, cb) = (layout.free[a].0, layout.free[b].0);
-                let h = &ws.hessian;
-                self.pattern
-                    .add_block(&mut self.hessian, slot, |i, j| h[(ca + i, cb + j)]);
+                self.pattern.add_block(&mut self.hessian, slot, |i, j| hs[(cb + j) * rows + ca + i]);
             }
         }
         self.cost = cost;
@@ -230,31 +223,31 @@ impl NormalEquations {
 
     /// The key and component of scalar unknown `k`.
     pub fn locate(&self, k: usize) -> (Key, usize) {
-        let offsets = self.pattern.offsets();
-        let b = match offsets.binary_search(&k) {
-            Ok(b) => b.min(self.keys.len().saturating_sub(1)),
-            Err(b) => b - 1,
-        };
-        (self.keys[b], k - offsets[b])
+        let (b, c) = self.pattern.locate(k);
+        (self.keys[self.variable_of_block[b]], c)
     }
 
-    /// values ⊕ δ over the free variables.
-    pub fn retract(&self, values: &Values, delta: &[f64]) -> Values {
-        let mut out = values.clone();
-        let offsets = self.pattern.offsets();
-        for (b, k) in self.keys.iter().enumerate() {
-            if let Some(v) = out.value_mut(*k) {
-                *v = v.retract(&delta[offsets[b]..offsets[b + 1]]);
-            }
+    /// state ⊕ δ over the free variables.
+    pub fn retract(&self, state: &[Value], delta: &[f64]) -> State {
+        let mut out = state.to_vec();
+        let (offsets, dims) = (self.pattern.offsets(), self.pattern.dims());
+        for (b, &i) in self.variable_of_block.iter().enumerate() {
+            out[i] = state[i].retract(&delta[offsets[b]..offsets[b] + dims[b]]);
         }
         out
+    }
+
+    /// The state as `Values`.
+    pub fn values(&self, state: &[Value]) -> Values {
+        let mut v = Values::new();
+        for (k, value) in self.keys.iter().zip(state) {
+            v.insert_value(*k, *value);
+        }
+        v
     }
 }
 
 /// `x1, x2` for messages.
 pub fn key_list(keys: &[Key]) -> String {
-    keys.iter()
-        .map(|k| k.to_string())
-        .collect::<Vec<_>>()
-        .join(", ")
+    keys.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(", ")
 }

@@ -5,8 +5,6 @@
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltError;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
-use faer::perm::PermRef;
-use faer::sparse::linalg::amd;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
     SymmetricOrdering,
@@ -21,7 +19,7 @@ use super::BlockPattern;
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum CholeskyError {
     /// The matrix is not positive definite; `scalar` is the failing pivot in the
-    /// original (unpermuted) numbering.
+    /// pattern's numbering.
     #[error("matrix is not positive definite at unknown {scalar}")]
     NotPositiveDefinite { scalar: usize },
     #[error("sparse factorization failed: {0}")]
@@ -33,48 +31,10 @@ pub struct SparseCholesky {
     symbolic: SymbolicCholesky<usize>,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
-    /// perm[new] = old, scalar.
-    perm: Vec<usize>,
     l_values: Vec<f64>,
     mem: MemBuffer,
     par: Par,
     factorized: bool,
-}
-
-/// Approximate minimum degree on the block graph, expanded to scalars: blocks stay
-/// contiguous, which keeps supernodes aligned with variables, and the ordering is
-/// 6–36× cheaper than on the scalar pattern.
-fn block_amd(pattern: &BlockPattern) -> Result<(Vec<usize>, Vec<usize>), CholeskyError> {
-    let nb = pattern.block_count();
-    let mut col_ptr = Vec::with_capacity(nb + 1);
-    let mut row_idx = Vec::new();
-    col_ptr.push(0);
-    for c in 0..nb {
-        row_idx.extend(pattern.block_rows(c));
-        col_ptr.push(row_idx.len());
-    }
-    let mut perm = vec![0usize; nb];
-    let mut perm_inv = vec![0usize; nb];
-    let sym = SymbolicSparseColMatRef::new_checked(nb, nb, &col_ptr, None, &row_idx);
-    let mut mem = MemBuffer::new(amd::order_scratch::<usize>(nb, row_idx.len()));
-    amd::order(
-        &mut perm,
-        &mut perm_inv,
-        sym,
-        amd::Control::default(),
-        MemStack::new(&mut mem),
-    )
-    .map_err(|e| CholeskyError::Internal(format!("{e:?}")))?;
-    let (dims, offsets) = (pattern.dims(), pattern.offsets());
-    let mut fwd = Vec::with_capacity(pattern.size());
-    for &b in &perm {
-        fwd.extend(offsets[b]..offsets[b] + dims[b]);
-    }
-    let mut inv = vec![0usize; fwd.len()];
-    for (new, &old) in fwd.iter().enumerate() {
-        inv[old] = new;
-    }
-    Ok((fwd, inv))
 }
 
 impl SparseCholesky {
@@ -83,13 +43,12 @@ impl SparseCholesky {
         let n = pattern.size();
         let col_ptr = pattern.col_ptr().to_vec();
         let row_idx = pattern.row_idx().to_vec();
-        let (fwd, inv) = block_amd(pattern)?;
         let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
-        let perm_ref = PermRef::new_checked(&fwd, &inv, n);
         let symbolic = factorize_symbolic_cholesky(
             sym,
             Side::Upper,
-            SymmetricOrdering::Custom(perm_ref),
+            // The pattern is laid out in its fill-reducing order already.
+            SymmetricOrdering::Identity,
             CholeskySymbolicParams {
                 // Block-structured systems (6×6 pose blocks) factor 2–3× faster
                 // supernodally even where faer's flop heuristic picks simplicial.
@@ -113,7 +72,6 @@ impl SparseCholesky {
             symbolic,
             col_ptr,
             row_idx,
-            perm: fwd,
             l_values,
             mem: MemBuffer::new(req),
             par,
@@ -146,7 +104,7 @@ impl SparseCholesky {
                 Ok(())
             }
             Err(LltError::NonPositivePivot { index }) => Err(CholeskyError::NotPositiveDefinite {
-                scalar: self.perm.get(index).copied().unwrap_or(index),
+                scalar: index,
             }),
         }
     }

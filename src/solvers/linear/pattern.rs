@@ -1,82 +1,124 @@
 //! The upper-triangular block pattern of a symmetric matrix in compressed sparse
-//! column form, with the position of every block in the value array.
+//! column form, laid out in a fill-reducing elimination order, with the position
+//! of every block in the value array.
 //!
-//! Variables are blocks of `dims[b]` scalars starting at `offsets[b]`. Column j of
-//! block column c lists the off-diagonal blocks above the diagonal in increasing
-//! block order, then the diagonal block's rows up to j. So the entry (a, b) of block
-//! (r, c), r ≤ c, sits at `col_ptr[offsets[c] + b] + prefix(r, c) + a`, where the
-//! prefix is the number of rows of the blocks before r in that column.
+//! Callers name blocks by their own index b (a variable); the pattern places them
+//! in approximate-minimum-degree order, and `offsets[b]` is where block b's scalars
+//! start in that order, so vectors indexed through `offsets` need no permuting
+//! and the Cholesky factorization runs with the identity ordering (no permuted
+//! copy of the matrix per factorization). Column j of a block column lists the
+//! blocks above the diagonal in elimination order, then the diagonal block's rows
+//! up to j, so entry (i, j) of a stored block (r, c) sits at
+//! `col_ptr[offsets[c] + j] + prefix(r, c) + i`.
 
-/// Where a block (r, c) with r ≤ c lives in the value array.
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::amd;
+use faer::sparse::SymbolicSparseColMatRef;
+
+/// Where a block lives in the value array, and whether the caller's (a, b) is the
+/// stored (row, column) block or its transpose.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BlockSlot {
-    pub row_block: usize,
-    pub col_block: usize,
+    /// The stored (upper) block's row and column, as caller indices.
+    row_block: usize,
+    col_block: usize,
     prefix: usize,
+    transposed: bool,
 }
 
 /// Block sparsity (upper triangle) and its scalar CSC expansion.
 #[derive(Clone, Debug)]
 pub struct BlockPattern {
     dims: Vec<usize>,
+    /// Scalar start of each caller block in elimination order.
     offsets: Vec<usize>,
-    /// For every block column, its row blocks (sorted, ending with the diagonal)
-    /// and their prefixes.
+    /// position[b]: the place of caller block b in elimination order.
+    position: Vec<usize>,
+    /// order[p]: the caller block at place p.
+    order: Vec<usize>,
+    /// For every caller block as a column: the positions of its row blocks
+    /// (sorted, ending with its own) and their prefixes.
     columns: Vec<Vec<(usize, usize)>>,
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
 }
 
+/// Approximate minimum degree on the block graph (faer's AMD): order[p] = block.
+fn amd_order(adjacency: &[Vec<usize>]) -> Vec<usize> {
+    let nb = adjacency.len();
+    let mut col_ptr = Vec::with_capacity(nb + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for (c, rows) in adjacency.iter().enumerate() {
+        // Upper triangle, sorted, with the diagonal.
+        row_idx.extend(rows.iter().copied().filter(|&r| r <= c));
+        col_ptr.push(row_idx.len());
+    }
+    let mut perm = vec![0usize; nb];
+    let mut perm_inv = vec![0usize; nb];
+    let sym = SymbolicSparseColMatRef::new_checked(nb, nb, &col_ptr, None, &row_idx);
+    let mut mem = MemBuffer::new(amd::order_scratch::<usize>(nb, row_idx.len()));
+    match amd::order(&mut perm, &mut perm_inv, sym, amd::Control::default(), MemStack::new(&mut mem)) {
+        Ok(_) => perm,
+        // AMD only fails on index overflow; the natural order is still correct.
+        Err(_) => (0..nb).collect(),
+    }
+}
+
 impl BlockPattern {
     /// `dims`: size of each block; `pairs`: block pairs (any order, duplicates
-    /// allowed) that are coupled. Every diagonal block is always present.
+    /// allowed) that are coupled. Every diagonal block is present.
     pub fn new(dims: Vec<usize>, pairs: impl IntoIterator<Item = (usize, usize)>) -> Self {
         let nb = dims.len();
-        let mut offsets = Vec::with_capacity(nb + 1);
-        let mut acc = 0;
-        for &d in &dims {
-            offsets.push(acc);
-            acc += d;
-        }
-        offsets.push(acc);
-
-        let mut rows_of: Vec<Vec<usize>> = (0..nb).map(|c| vec![c]).collect();
+        let mut adjacency: Vec<Vec<usize>> = (0..nb).map(|c| vec![c]).collect();
         for (a, b) in pairs {
-            let (r, c) = if a <= b { (a, b) } else { (b, a) };
-            if r != c {
-                rows_of[c].push(r);
+            if a != b {
+                adjacency[a].push(b);
+                adjacency[b].push(a);
             }
         }
-        let mut columns = Vec::with_capacity(nb);
+        for rows in &mut adjacency {
+            rows.sort_unstable();
+            rows.dedup();
+        }
+        let order = amd_order(&adjacency);
+        let mut position = vec![0usize; nb];
+        for (p, &b) in order.iter().enumerate() {
+            position[b] = p;
+        }
+        let mut offsets = vec![0usize; nb];
+        let mut acc = 0;
+        for &b in &order {
+            offsets[b] = acc;
+            acc += dims[b];
+        }
+
+        let mut columns: Vec<Vec<(usize, usize)>> = vec![Vec::new(); nb];
         let mut col_ptr = Vec::with_capacity(acc + 1);
         let mut row_idx = Vec::new();
         col_ptr.push(0);
-        for (c, rows) in rows_of.iter_mut().enumerate() {
+        for &c in &order {
+            // Row blocks of column c: neighbours at or before c in elimination order.
+            let mut rows: Vec<usize> =
+                adjacency[c].iter().map(|&r| position[r]).filter(|&p| p <= position[c]).collect();
             rows.sort_unstable();
-            rows.dedup();
             let mut prefix = 0;
             let mut col = Vec::with_capacity(rows.len());
-            for &r in rows.iter() {
-                col.push((r, prefix));
-                prefix += dims[r];
+            for &p in &rows {
+                col.push((p, prefix));
+                prefix += dims[order[p]];
             }
-            // Scalar columns of this block column.
             for j in 0..dims[c] {
-                for &r in rows.iter() {
+                for &p in &rows {
+                    let r = order[p];
                     let n = if r == c { j + 1 } else { dims[r] };
                     row_idx.extend(offsets[r]..offsets[r] + n);
                 }
                 col_ptr.push(row_idx.len());
             }
-            columns.push(col);
+            columns[c] = col;
         }
-        BlockPattern {
-            dims,
-            offsets,
-            columns,
-            col_ptr,
-            row_idx,
-        }
+        BlockPattern { dims, offsets, position, order, columns, col_ptr, row_idx }
     }
 
     pub fn block_count(&self) -> usize {
@@ -85,12 +127,13 @@ impl BlockPattern {
     pub fn dims(&self) -> &[usize] {
         &self.dims
     }
+    /// Scalar start of each block (in elimination order).
     pub fn offsets(&self) -> &[usize] {
         &self.offsets
     }
     /// Scalar size of the matrix.
     pub fn size(&self) -> usize {
-        self.offsets[self.dims.len()]
+        self.col_ptr.len() - 1
     }
     /// Number of stored scalars (upper triangle).
     pub fn nnz(&self) -> usize {
@@ -102,25 +145,27 @@ impl BlockPattern {
     pub fn row_idx(&self) -> &[usize] {
         &self.row_idx
     }
-    /// Row blocks of every block column (for orderings).
-    pub fn block_rows(&self, col_block: usize) -> impl Iterator<Item = usize> + '_ {
-        self.columns[col_block].iter().map(|(r, _)| *r)
+
+    /// The block and component of scalar unknown `k`.
+    pub fn locate(&self, k: usize) -> (usize, usize) {
+        // Blocks are contiguous in elimination order: find the place p whose range holds k.
+        let p = self.order.partition_point(|&b| self.offsets[b] <= k).saturating_sub(1);
+        let b = self.order[p];
+        (b, k - self.offsets[b])
     }
 
-    /// The slot of block (a, b) in either order; `None` if not in the pattern.
+    /// The slot of the block with rows of caller block `a` and columns of `b`;
+    /// `None` if they are not coupled.
     pub fn slot(&self, a: usize, b: usize) -> Option<BlockSlot> {
-        let (r, c) = if a <= b { (a, b) } else { (b, a) };
+        let transposed = self.position[a] > self.position[b];
+        let (r, c) = if transposed { (b, a) } else { (a, b) };
         let col = &self.columns[c];
-        let i = col.binary_search_by_key(&r, |(row, _)| *row).ok()?;
-        Some(BlockSlot {
-            row_block: r,
-            col_block: c,
-            prefix: col[i].1,
-        })
+        let i = col.binary_search_by_key(&self.position[r], |(p, _)| *p).ok()?;
+        Some(BlockSlot { row_block: r, col_block: c, prefix: col[i].1, transposed })
     }
 
-    /// Adds the block `m(i, j)` (i < dims[r], j < dims[c], column-major accessor)
-    /// into `values` at `slot`; for a diagonal slot only the upper triangle is read.
+    /// Adds the block m (m(i, j): row i of block a, column j of block b, for the
+    /// slot's (a, b)) into `values`; for a diagonal slot only the upper triangle is read.
     #[inline]
     pub fn add_block(&self, values: &mut [f64], slot: BlockSlot, m: impl Fn(usize, usize) -> f64) {
         let (r, c) = (slot.row_block, slot.col_block);
@@ -128,8 +173,15 @@ impl BlockPattern {
         for j in 0..self.dims[c] {
             let start = self.col_ptr[off_c + j] + slot.prefix;
             let rows = if r == c { j + 1 } else { self.dims[r] };
-            for i in 0..rows {
-                values[start + i] += m(i, j);
+            let column = &mut values[start..start + rows];
+            if slot.transposed {
+                for (i, v) in column.iter_mut().enumerate() {
+                    *v += m(j, i);
+                }
+            } else {
+                for (i, v) in column.iter_mut().enumerate() {
+                    *v += m(i, j);
+                }
             }
         }
     }
@@ -139,49 +191,50 @@ impl BlockPattern {
         // The diagonal is the last stored entry of its column.
         self.col_ptr[k + 1] - 1
     }
-
-    /// y = A·x for the symmetric matrix whose upper triangle is `values`.
-    pub fn multiply(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
-        y.iter_mut().for_each(|v| *v = 0.0);
-        for j in 0..self.size() {
-            for p in self.col_ptr[j]..self.col_ptr[j + 1] {
-                let i = self.row_idx[p];
-                y[i] += values[p] * x[j];
-                if i != j {
-                    y[j] += values[p] * x[i];
-                }
-            }
-        }
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn slots_address_the_right_scalars() {
-        // Blocks of 2, 3, 1 with coupling (0, 2) only.
-        let p = BlockPattern::new(vec![2, 3, 1], [(2, 0)]);
-        assert_eq!(p.size(), 6);
-        let mut values = vec![0.0; p.nnz()];
-        let s = p.slot(0, 2).unwrap();
-        p.add_block(&mut values, s, |i, _| 10.0 + i as f64);
-        let d = p.slot(1, 1).unwrap();
-        p.add_block(&mut values, d, |i, j| (i * 3 + j) as f64 + 100.0);
-        // Dense check: entry (row, col) of the upper triangle.
+    /// The dense matrix the pattern stores, indexed by (block, component).
+    fn dense(p: &BlockPattern, values: &[f64]) -> Vec<Vec<f64>> {
         let n = p.size();
-        let mut dense = vec![vec![0.0; n]; n];
+        let mut d = vec![vec![0.0; n]; n];
         for j in 0..n {
             for k in p.col_ptr()[j]..p.col_ptr()[j + 1] {
-                dense[p.row_idx()[k]][j] = values[k];
+                d[p.row_idx()[k]][j] = values[k];
+                d[j][p.row_idx()[k]] = values[k];
             }
         }
-        assert_eq!(dense[0][5], 10.0);
-        assert_eq!(dense[1][5], 11.0);
-        assert_eq!(dense[2][4], 100.0 + 2.0);
-        assert_eq!(dense[3][3], 100.0 + 4.0);
+        d
+    }
+
+    #[test]
+    fn slots_address_the_right_scalars_in_either_orientation() {
+        // Blocks of 2, 3, 1 with couplings (0, 2) and (1, 2).
+        let p = BlockPattern::new(vec![2, 3, 1], [(2, 0), (1, 2)]);
+        assert_eq!(p.size(), 6);
+        let mut values = vec![0.0; p.nnz()];
+        // Block (0, 2): 2×1, entries 10 + i.
+        p.add_block(&mut values, p.slot(0, 2).unwrap(), |i, _| 10.0 + i as f64);
+        // Block (2, 1) given as 1×3 with entries 20 + j.
+        p.add_block(&mut values, p.slot(2, 1).unwrap(), |_, j| 20.0 + j as f64);
+        p.add_block(&mut values, p.slot(1, 1).unwrap(), |i, j| 100.0 + (i.min(j) * 3 + i.max(j)) as f64);
+        let d = dense(&p, &values);
+        let o = p.offsets();
+        assert_eq!(d[o[0]][o[2]], 10.0);
+        assert_eq!(d[o[0] + 1][o[2]], 11.0);
+        for j in 0..3 {
+            assert_eq!(d[o[2]][o[1] + j], 20.0 + j as f64);
+        }
+        assert_eq!(d[o[1]][o[1] + 2], 102.0);
+        assert_eq!(d[o[1] + 1][o[1] + 1], 104.0);
         assert!(p.slot(0, 1).is_none());
-        assert_eq!(p.row_idx()[p.diagonal_index(4)], 4);
+        for k in 0..p.size() {
+            assert_eq!(p.row_idx()[p.diagonal_index(k)], k);
+            let (b, c) = p.locate(k);
+            assert_eq!(o[b] + c, k);
+        }
     }
 }
