@@ -32,11 +32,31 @@ fn check_square_finite(info: &DMatrix<f64>) -> Result<(), NoiseError> {
 /// v ← R·v in place for an upper-triangular R (row i needs only v[i..]).
 #[inline]
 fn upper_multiply_in_place(r: &DMatrix<f64>, v: &mut [f64]) {
-    let n = r.nrows();
-    for i in 0..n {
+    match r.nrows() {
+        3 => upper_multiply_fixed::<3>(r.as_slice(), v),
+        6 => upper_multiply_fixed::<6>(r.as_slice(), v),
+        n => {
+            let rs = r.as_slice();
+            for i in 0..n {
+                let mut s = 0.0;
+                for j in i..n {
+                    s += rs[j * n + i] * v[j];
+                }
+                v[i] = s;
+            }
+        }
+    }
+}
+
+/// The same for a fixed size, so the loops unroll.
+#[inline(always)]
+fn upper_multiply_fixed<const N: usize>(rs: &[f64], v: &mut [f64]) {
+    let Ok(v) = <&mut [f64; N]>::try_from(v) else { return };
+    let (rs, _) = rs.as_chunks::<N>();
+    for i in 0..N {
         let mut s = 0.0;
-        for j in i..n {
-            s += r[(i, j)] * v[j];
+        for j in i..N {
+            s += rs[j][i] * v[j];
         }
         v[i] = s;
     }

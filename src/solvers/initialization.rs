@@ -83,7 +83,7 @@ fn solve_linear(
                 }
                 let block = ap.transpose() * &e.w * aq;
                 if let Some(slot) = pattern.slot(up, uq) {
-                    pattern.add_block(&mut h, slot, |r, s| block[(r, s)]);
+                    pattern.add_block(&mut h, slot, block.as_slice(), d, 0, 0);
                 }
             }
         }

@@ -27,6 +27,13 @@ pub struct Solution {
     pub report: SolveReport,
 }
 
+/// The system at the current estimate, set aside while a candidate is tried.
+struct Kept {
+    hessian: Vec<f64>,
+    gradient: Vec<f64>,
+    cost: f64,
+}
+
 /// Bounds on Marquardt's diagonal scaling (Ceres' min/max_lm_diagonal).
 const MIN_DIAGONAL: f64 = 1e-6;
 const MAX_DIAGONAL: f64 = 1e32;
@@ -114,6 +121,7 @@ pub fn optimize(
     let mut scaling = vec![0.0; n];
     let mut lambda = options.initial_lambda;
     let mut nu = 2.0;
+    let mut kept = Kept { hessian: vec![0.0; ne.hessian.len()], gradient: vec![0.0; n], cost };
 
     let termination = 'outer: loop {
         if cost == 0.0 {
@@ -164,30 +172,48 @@ pub fn optimize(
                 .map_err(|e| pivot_error(graph, &ne, e))?;
             SolveReport::add(&mut report.solve_seconds, t.elapsed());
 
-            let t = Instant::now();
-            let candidate = ne.retract(&state, &delta);
-            let candidate_cost = ne.cost(graph, &candidate)?;
-            SolveReport::add(&mut report.linearize_seconds, t.elapsed());
-
-            if options.method == Method::GaussNewton {
-                if !(candidate_cost <= cost) {
-                    break 'outer Termination::CostIncreased;
-                }
-                break (candidate, candidate_cost);
-            }
-            // Decrease predicted by the linear model: ½·δᵀ(λ·D·δ − g).
+            // Decrease predicted by the linear model: ½·δᵀ(λ·D·δ − g) (LM) or −½·gᵀδ (GN).
+            let damping = if options.method == Method::LevenbergMarquardt { lambda } else { 0.0 };
             let predicted: f64 = 0.5
                 * delta
                     .iter()
                     .zip(&ne.gradient)
                     .zip(&scaling)
-                    .map(|((d, g), s)| d * (lambda * s * d - g))
+                    .map(|((d, g), s)| d * (damping * s * d - g))
                     .sum::<f64>();
+
+            // Linearize at the candidate straight away: most steps are taken, and a
+            // taken step then needs no second pass. The current system is kept aside
+            // for a rejected one.
+            let t = Instant::now();
+            let candidate = ne.retract(&state, &delta);
+            std::mem::swap(&mut ne.hessian, &mut kept.hessian);
+            std::mem::swap(&mut ne.gradient, &mut kept.gradient);
+            kept.cost = cost;
+            let candidate_cost = match ne.linearize(graph, &candidate) {
+                Ok(()) => ne.cost,
+                Err(SolverError::NonFinite { .. }) => f64::INFINITY,
+                Err(e) => return Err(e),
+            };
+            SolveReport::add(&mut report.linearize_seconds, t.elapsed());
+
             let actual = cost - candidate_cost;
-            let rho = actual / predicted;
-            if candidate_cost.is_finite() && actual > 0.0 && predicted > 0.0 {
-                lower(&mut lambda, &mut nu, rho, options.lambda_schedule);
+            let taken = if options.method == Method::GaussNewton {
+                candidate_cost <= cost
+            } else {
+                candidate_cost.is_finite() && actual > 0.0 && predicted > 0.0
+            };
+            if taken {
+                if options.method == Method::LevenbergMarquardt {
+                    lower(&mut lambda, &mut nu, actual / predicted, options.lambda_schedule);
+                }
                 break (candidate, candidate_cost);
+            }
+            std::mem::swap(&mut ne.hessian, &mut kept.hessian);
+            std::mem::swap(&mut ne.gradient, &mut kept.gradient);
+            ne.cost = kept.cost;
+            if options.method == Method::GaussNewton {
+                break 'outer Termination::CostIncreased;
             }
             raise(&mut lambda, &mut nu, options.lambda_schedule);
             if lambda > options.max_lambda {
@@ -206,9 +232,6 @@ pub fn optimize(
         if decrease <= options.relative_tolerance * old_cost {
             break Termination::RelativeDecrease;
         }
-        let t = Instant::now();
-        ne.linearize(graph, &state)?;
-        SolveReport::add(&mut report.linearize_seconds, t.elapsed());
     };
     report.termination = termination;
     report.final_cost = cost;

@@ -30,7 +30,7 @@ struct FactorLayout {
 /// Per-factor scratch reused across iterations.
 struct Workspace {
     whitened: Whitened,
-    /// JᵀJ and Jᵀr of this factor (all its columns).
+    /// JᵀJ (upper triangle) and Jᵀr of this factor (all its columns).
     hessian: DMatrix<f64>,
     gradient: DVector<f64>,
     /// Residual buffer for cost-only evaluation.
@@ -56,8 +56,68 @@ pub struct NormalEquations {
     pool: Option<rayon::ThreadPool>,
 }
 
-fn gather<'a>(state: &'a [Value], variables: &[usize]) -> Vec<&'a Value> {
-    variables.iter().map(|&i| &state[i]).collect()
+/// Calls `f` with the factor's variables, from a stack buffer when they are few.
+fn with_variables<R>(state: &[Value], variables: &[usize], f: impl FnOnce(&[&Value]) -> R) -> R {
+    const STACK: usize = 8;
+    if variables.len() <= STACK && !variables.is_empty() {
+        let mut buf: [&Value; STACK] = [&state[variables[0]]; STACK];
+        for (slot, &i) in buf.iter_mut().zip(variables) {
+            *slot = &state[i];
+        }
+        f(&buf[..variables.len()])
+    } else {
+        let vals: Vec<&Value> = variables.iter().map(|&i| &state[i]).collect();
+        f(&vals)
+    }
+}
+
+/// The upper triangle of JᵀJ and all of Jᵀr, from contiguous columns of J
+/// (monomorphised for the common residual sizes so the dot products unroll).
+fn normal_blocks(j: &DMatrix<f64>, r: &DVector<f64>, hessian: &mut DMatrix<f64>, gradient: &mut DVector<f64>) {
+    match j.nrows() {
+        1 => normal_blocks_fixed::<1>(j, r, hessian, gradient),
+        2 => normal_blocks_fixed::<2>(j, r, hessian, gradient),
+        3 => normal_blocks_fixed::<3>(j, r, hessian, gradient),
+        6 => normal_blocks_fixed::<6>(j, r, hessian, gradient),
+        _ => {
+            let (m, n) = (j.nrows(), j.ncols());
+            let (js, rs, h) = (j.as_slice(), r.as_slice(), hessian.as_mut_slice());
+            for q in 0..n {
+                let cq = &js[q * m..(q + 1) * m];
+                for p in 0..=q {
+                    h[q * n + p] = js[p * m..(p + 1) * m].iter().zip(cq).map(|(a, b)| a * b).sum();
+                }
+                gradient[q] = cq.iter().zip(rs).map(|(a, b)| a * b).sum();
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn normal_blocks_fixed<const M: usize>(
+    j: &DMatrix<f64>,
+    r: &DVector<f64>,
+    hessian: &mut DMatrix<f64>,
+    gradient: &mut DVector<f64>,
+) {
+    let n = j.ncols();
+    let (columns, _) = j.as_slice().as_chunks::<M>();
+    let Ok(rs) = <&[f64; M]>::try_from(r.as_slice()) else { return };
+    let h = hessian.as_mut_slice();
+    for (q, cq) in columns.iter().enumerate() {
+        for (p, cp) in columns[..=q].iter().enumerate() {
+            let mut s = 0.0;
+            for k in 0..M {
+                s += cp[k] * cq[k];
+            }
+            h[q * n + p] = s;
+        }
+        let mut g = 0.0;
+        for k in 0..M {
+            g += cq[k] * rs[k];
+        }
+        gradient[q] = g;
+    }
 }
 
 impl NormalEquations {
@@ -166,10 +226,7 @@ impl NormalEquations {
     /// The total cost at `state`, summed in factor order (no Jacobians).
     pub fn cost(&mut self, graph: &FactorGraph, state: &[Value]) -> Result<f64, SolverError> {
         self.for_each_factor(graph, |i, entry, layout, ws| {
-            let vals = gather(state, &layout.variables);
-            entry
-                .factor
-                .evaluate(&vals, &mut ws.residual, None)
+            with_variables(state, &layout.variables, |vals| entry.factor.evaluate(vals, &mut ws.residual, None))
                 .map_err(|source| SolverError::Factor { index: i, kind: entry.kind, source })?;
             entry.noise.whiten_in_place(&mut ws.residual);
             ws.whitened.cost = crate::graph::robust::loss(entry.kernel.as_ref(), ws.residual.norm());
@@ -181,9 +238,7 @@ impl NormalEquations {
     /// Linearizes every factor at `state` and assembles JᵀJ, Jᵀr and the cost.
     pub fn linearize(&mut self, graph: &FactorGraph, state: &[Value]) -> Result<(), SolverError> {
         self.for_each_factor(graph, |i, entry, layout, ws| {
-            let vals = gather(state, &layout.variables);
-            entry
-                .linearize_into(&vals, &mut ws.whitened)
+            with_variables(state, &layout.variables, |vals| entry.linearize_into(vals, &mut ws.whitened))
                 .map_err(|source| SolverError::Factor { index: i, kind: entry.kind, source })?;
             let w = &ws.whitened;
             if !w.cost.is_finite() || w.jacobian.iter().any(|v| !v.is_finite()) {
@@ -192,8 +247,7 @@ impl NormalEquations {
                     what: format!("factor {i} ({}) on {} has a non-finite residual or Jacobian", entry.kind, key_list(keys)),
                 });
             }
-            w.jacobian.tr_mul_to(&w.jacobian, &mut ws.hessian);
-            w.jacobian.tr_mul_to(&w.residual, &mut ws.gradient);
+            normal_blocks(&w.jacobian, &w.residual, &mut ws.hessian, &mut ws.gradient);
             Ok(())
         })?;
         // Sequential assembly in factor order: same bits for any thread count.
@@ -210,11 +264,9 @@ impl NormalEquations {
                 }
             }
             let h = &ws.hessian;
-            let rows = h.nrows();
-            let hs = h.as_slice();
             for &(a, b, slot) in &layout.slots {
                 let (ca, cb) = (layout.free[a].0, layout.free[b].0);
-                self.pattern.add_block(&mut self.hessian, slot, |i, j| hs[(cb + j) * rows + ca + i]);
+                self.pattern.add_block(&mut self.hessian, slot, h.as_slice(), h.nrows(), ca, cb);
             }
         }
         self.cost = cost;

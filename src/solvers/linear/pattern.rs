@@ -164,10 +164,12 @@ impl BlockPattern {
         Some(BlockSlot { row_block: r, col_block: c, prefix: col[i].1, transposed })
     }
 
-    /// Adds the block m (m(i, j): row i of block a, column j of block b, for the
-    /// slot's (a, b)) into `values`; for a diagonal slot only the upper triangle is read.
+    /// Adds a block into `values`: `source` is a column-major matrix with `ld`
+    /// rows, and the block's entry (i, j), row i of the slot's block a and column j
+    /// of its block b, is `source[(col0 + j)·ld + row0 + i]`. For a diagonal slot
+    /// only the upper triangle is read.
     #[inline]
-    pub fn add_block(&self, values: &mut [f64], slot: BlockSlot, m: impl Fn(usize, usize) -> f64) {
+    pub fn add_block(&self, values: &mut [f64], slot: BlockSlot, source: &[f64], ld: usize, row0: usize, col0: usize) {
         let (r, c) = (slot.row_block, slot.col_block);
         let off_c = self.offsets[c];
         for j in 0..self.dims[c] {
@@ -175,12 +177,14 @@ impl BlockPattern {
             let rows = if r == c { j + 1 } else { self.dims[r] };
             let column = &mut values[start..start + rows];
             if slot.transposed {
+                // Stored (i, j) is the caller's (j, i).
                 for (i, v) in column.iter_mut().enumerate() {
-                    *v += m(j, i);
+                    *v += source[(col0 + i) * ld + row0 + j];
                 }
             } else {
-                for (i, v) in column.iter_mut().enumerate() {
-                    *v += m(i, j);
+                let src = &source[(col0 + j) * ld + row0..(col0 + j) * ld + row0 + rows];
+                for (v, s) in column.iter_mut().zip(src) {
+                    *v += s;
                 }
             }
         }
@@ -217,10 +221,11 @@ mod tests {
         assert_eq!(p.size(), 6);
         let mut values = vec![0.0; p.nnz()];
         // Block (0, 2): 2×1, entries 10 + i.
-        p.add_block(&mut values, p.slot(0, 2).unwrap(), |i, _| 10.0 + i as f64);
-        // Block (2, 1) given as 1×3 with entries 20 + j.
-        p.add_block(&mut values, p.slot(2, 1).unwrap(), |_, j| 20.0 + j as f64);
-        p.add_block(&mut values, p.slot(1, 1).unwrap(), |i, j| 100.0 + (i.min(j) * 3 + i.max(j)) as f64);
+        p.add_block(&mut values, p.slot(0, 2).unwrap(), &[10.0, 11.0], 2, 0, 0);
+        // Block (2, 1) given as 1×3 with entries 20 + j, inside a 2-row source at row 1.
+        p.add_block(&mut values, p.slot(2, 1).unwrap(), &[0.0, 20.0, 0.0, 21.0, 0.0, 22.0], 2, 1, 0);
+        let diag: Vec<f64> = (0..9).map(|k| 100.0 + ((k % 3).min(k / 3) * 3 + (k % 3).max(k / 3)) as f64).collect();
+        p.add_block(&mut values, p.slot(1, 1).unwrap(), &diag, 3, 0, 0);
         let d = dense(&p, &values);
         let o = p.offsets();
         assert_eq!(d[o[0]][o[2]], 10.0);
