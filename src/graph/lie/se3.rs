@@ -15,23 +15,23 @@ pub struct SE3 {
     pub translation: Vector3<f64>,
 }
 
-/// Barfoot's Q(ρ, φ) ("State Estimation for Robotics", eq. 7.86), the off-diagonal
-/// block of the SE(3) left Jacobian in (ρ, φ) order.
+/// Barfoot's Q(ρ, φ) ("State Estimation for Robotics", 2017, eq. 7.86), the
+/// off-diagonal block of the SE(3) left Jacobian in (ρ, φ) order. The last
+/// coefficient is (2θ − 3 sin θ + θ cos θ)/(2θ⁵); below θ = 0.1 all three use their
+/// Taylor series, where the closed forms lose digits to cancellation.
 fn barfoot_q(rho: &Vector3<f64>, phi: &Vector3<f64>) -> Matrix3<f64> {
     let theta = phi.norm();
     let t2 = theta * theta;
     let (c1, c2, c3) = if theta < 0.1 {
         let c1 = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0;
         let c2 = 1.0 / 24.0 - t2 / 720.0 + t2 * t2 / 40320.0;
-        let b = 1.0 / 120.0 - t2 / 5040.0 + t2 * t2 / 362880.0;
-        (c1, c2, 0.5 * (-c2 - 3.0 * b))
+        let c3 = 1.0 / 120.0 - t2 / 2520.0 + t2 * t2 / 120960.0;
+        (c1, c2, c3)
     } else {
         let (s, c) = theta.sin_cos();
         let c1 = (theta - s) / (t2 * theta);
         let c2 = (0.5 * t2 + c - 1.0) / (t2 * t2);
-        let c3 = 0.5
-            * ((1.0 - 0.5 * t2 - c) / (t2 * t2)
-                - 3.0 * (theta - s - t2 * theta / 6.0) / (t2 * t2 * theta));
+        let c3 = (2.0 * theta - 3.0 * s + theta * c) / (2.0 * t2 * t2 * theta);
         (c1, c2, c3)
     };
     let p = hat(phi);
