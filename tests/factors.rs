@@ -6,16 +6,30 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rowslam::graph::factors::{BetweenSE2, BetweenSE3, PriorSE2, PriorSE3};
 use rowslam::graph::key::{x2, X};
-use rowslam::graph::{Factor, FactorGraph, FactorKind, NoiseModel, RobustKernel, Value, SE2, SE3, SO3};
+use rowslam::graph::{
+    Factor, FactorGraph, FactorKind, NoiseModel, RobustKernel, Value, SE2, SE3, SO3,
+};
 
 fn random_se3(rng: &mut ChaCha8Rng, far: f64) -> SE3 {
-    let w = Vector3::new(rng.random_range(-1.5..1.5), rng.random_range(-1.5..1.5), rng.random_range(-1.5..1.5));
-    let t = Vector3::new(far + rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0), rng.random_range(-2.0..2.0));
+    let w = Vector3::new(
+        rng.random_range(-1.5..1.5),
+        rng.random_range(-1.5..1.5),
+        rng.random_range(-1.5..1.5),
+    );
+    let t = Vector3::new(
+        far + rng.random_range(-10.0..10.0),
+        rng.random_range(-10.0..10.0),
+        rng.random_range(-2.0..2.0),
+    );
     SE3::new(SO3::exp(&w), t)
 }
 
 fn random_se2(rng: &mut ChaCha8Rng) -> SE2 {
-    SE2::new(rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0), rng.random_range(-3.0..3.0))
+    SE2::new(
+        rng.random_range(-10.0..10.0),
+        rng.random_range(-10.0..10.0),
+        rng.random_range(-3.0..3.0),
+    )
 }
 
 /// Max |analytic − numerical| relative to the Jacobian's size.
@@ -53,9 +67,17 @@ fn se3_between_and_prior_jacobians_match_numerical() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     for case in 0..200 {
         let far = if case % 2 == 0 { 0.0 } else { 500.0 };
-        let (a, b, z) = (random_se3(&mut rng, far), random_se3(&mut rng, far), random_se3(&mut rng, 0.0));
+        let (a, b, z) = (
+            random_se3(&mut rng, far),
+            random_se3(&mut rng, far),
+            random_se3(&mut rng, 0.0),
+        );
         // Keep the residual rotation below π so the log is smooth there.
-        let z = if z.between(&a.between(&b)).log().fixed_rows::<3>(0).norm() > 2.8 { a.between(&b) } else { z };
+        let z = if z.between(&a.between(&b)).log().fixed_rows::<3>(0).norm() > 2.8 {
+            a.between(&b)
+        } else {
+            z
+        };
         let z = z.compose(&SE3::exp(&Vector6::new(0.1, -0.2, 0.05, 0.3, 0.1, -0.2)));
         let f = BetweenSE3::new(X(0), X(1), z);
         let (err, r) = jacobian_error(&f, &[Value::SE3(a), Value::SE3(b)]);
@@ -71,7 +93,11 @@ fn se3_between_and_prior_jacobians_match_numerical() {
 fn se2_between_and_prior_jacobians_match_numerical() {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     for case in 0..200 {
-        let (a, b, z) = (random_se2(&mut rng), random_se2(&mut rng), random_se2(&mut rng));
+        let (a, b, z) = (
+            random_se2(&mut rng),
+            random_se2(&mut rng),
+            random_se2(&mut rng),
+        );
         let resid = z.between(&a.between(&b)).theta().abs();
         if resid > 3.0 {
             continue; // too near the ±π wrap for central differences
@@ -109,9 +135,16 @@ fn whitened_and_robust_linearization_is_consistent_with_the_cost() {
     for noise in &noises {
         for kernel in kernels {
             let (a, b) = (random_se3(&mut rng, 0.0), random_se3(&mut rng, 0.0));
-            let z = a.between(&b).compose(&SE3::exp(&Vector6::new(0.05, 0.02, -0.03, 0.1, -0.1, 0.2)));
+            let z = a
+                .between(&b)
+                .compose(&SE3::exp(&Vector6::new(0.05, 0.02, -0.03, 0.1, -0.1, 0.2)));
             let mut graph = FactorGraph::new();
-            graph.add(BetweenSE3::new(X(0), X(1), z), noise.clone(), kernel, FactorKind::Odometry);
+            graph.add(
+                BetweenSE3::new(X(0), X(1), z),
+                noise.clone(),
+                kernel,
+                FactorKind::Odometry,
+            );
             let entry = &graph.entries()[0];
             let vals = [Value::SE3(a), Value::SE3(b)];
             let refs: Vec<&Value> = vals.iter().collect();
@@ -130,7 +163,10 @@ fn whitened_and_robust_linearization_is_consistent_with_the_cost() {
             let lin = entry.linearize(&values).unwrap();
             let expected_cost = kernel.map_or(0.5 * e * e, |k| k.loss(e));
             assert!((lin.cost - expected_cost).abs() < 1e-12 * expected_cost.max(1.0));
-            assert!((graph.cost(&values).unwrap() - expected_cost).abs() < 1e-12 * expected_cost.max(1.0));
+            assert!(
+                (graph.cost(&values).unwrap() - expected_cost).abs()
+                    < 1e-12 * expected_cost.max(1.0)
+            );
             let w = kernel.map_or(1.0, |k| k.weight(e));
             let mut jw = j.clone();
             noise.whiten_jacobian_in_place(&mut jw);
@@ -151,6 +187,8 @@ fn factors_reject_variables_of_the_wrong_type_by_name() {
     let refs: Vec<&Value> = vals.iter().collect();
     let mut r = nalgebra::DVector::zeros(6);
     let err = f.evaluate(&refs, &mut r, None).unwrap_err().to_string();
-    assert!(err.contains("x4") && err.contains("SE2") && err.contains("SE3"), "{err}");
+    assert!(
+        err.contains("x4") && err.contains("SE2") && err.contains("SE3"),
+        "{err}"
+    );
 }
-

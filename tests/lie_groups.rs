@@ -8,7 +8,13 @@ use rowslam::graph::{Plane3, Unit3, Value, SE2, SE3, SO3};
 use std::f64::consts::PI;
 
 fn runner() -> TestRunner {
-    TestRunner::new_with_rng(Config { cases: 256, ..Config::default() }, TestRng::from_seed(RngAlgorithm::ChaCha, &[7; 32]))
+    TestRunner::new_with_rng(
+        Config {
+            cases: 256,
+            ..Config::default()
+        },
+        TestRng::from_seed(RngAlgorithm::ChaCha, &[7; 32]),
+    )
 }
 
 fn vec3(scale: f64) -> impl Strategy<Value = Vector3<f64>> {
@@ -32,7 +38,9 @@ fn se3() -> impl Strategy<Value = SE3> {
 }
 
 fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
-    a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol * (1.0 + x.abs().max(y.abs())))
+    a.iter()
+        .zip(b)
+        .all(|(x, y)| (x - y).abs() <= tol * (1.0 + x.abs().max(y.abs())))
 }
 
 #[test]
@@ -44,11 +52,20 @@ fn so3_exp_log_round_trip_including_near_zero_and_near_pi() {
             Ok(())
         })
         .unwrap();
-    for w in [Vector3::new(1e-12, 0.0, 0.0), Vector3::new(0.0, 3e-9, -1e-9), Vector3::new(1e-5, 2e-5, -3e-5)] {
+    for w in [
+        Vector3::new(1e-12, 0.0, 0.0),
+        Vector3::new(0.0, 3e-9, -1e-9),
+        Vector3::new(1e-5, 2e-5, -3e-5),
+    ] {
         assert!(close(w.as_slice(), SO3::exp(&w).log().as_slice(), 1e-12));
     }
     // θ → π from both sides of the axis: the angle stays π and the axis is recovered up to sign.
-    for axis in [Vector3::x(), Vector3::y(), Vector3::z(), Vector3::new(1.0, 1.0, 1.0).normalize()] {
+    for axis in [
+        Vector3::x(),
+        Vector3::y(),
+        Vector3::z(),
+        Vector3::new(1.0, 1.0, 1.0).normalize(),
+    ] {
         for eps in [0.0, 1e-9, 1e-6] {
             let w = axis * (PI - eps);
             let back = SO3::exp(&w).log();
@@ -62,16 +79,22 @@ fn so3_exp_log_round_trip_including_near_zero_and_near_pi() {
 
 #[test]
 fn se3_exp_log_round_trip_and_adjoint_law() {
-    let tangent = (rotation_vector(), vec3(20.0)).prop_map(|(w, r)| Vector6::new(w.x, w.y, w.z, r.x, r.y, r.z));
+    let tangent = (rotation_vector(), vec3(20.0))
+        .prop_map(|(w, r)| Vector6::new(w.x, w.y, w.z, r.x, r.y, r.z));
     runner()
         .run(&(tangent, se3()), |(xi, t)| {
             let back = SE3::exp(&xi).log();
-            prop_assert!(close(xi.as_slice(), back.as_slice(), 1e-8), "{xi} -> {back}");
+            prop_assert!(
+                close(xi.as_slice(), back.as_slice(), 1e-8),
+                "{xi} -> {back}"
+            );
             // T·Exp(ξ)·T⁻¹ = Exp(Ad_T ξ)
             let lhs = t.compose(&SE3::exp(&xi)).compose(&t.inverse());
             let rhs = SE3::exp(&(t.adjoint() * xi));
             prop_assert!((lhs.rotation.matrix() - rhs.rotation.matrix()).amax() < 1e-9);
-            prop_assert!((lhs.translation - rhs.translation).amax() < 1e-7 * (1.0 + t.translation.norm()));
+            prop_assert!(
+                (lhs.translation - rhs.translation).amax() < 1e-7 * (1.0 + t.translation.norm())
+            );
             Ok(())
         })
         .unwrap();
@@ -83,11 +106,15 @@ fn se3_exp_log_round_trip_and_adjoint_law() {
 
 #[test]
 fn se2_exp_log_round_trip_and_wrapping() {
-    let tangent = (-20.0..20.0, -20.0..20.0, -(PI - 1e-6)..(PI - 1e-6)).prop_map(|(x, y, t)| Vector3::new(x, y, t));
+    let tangent = (-20.0..20.0, -20.0..20.0, -(PI - 1e-6)..(PI - 1e-6))
+        .prop_map(|(x, y, t)| Vector3::new(x, y, t));
     runner()
         .run(&tangent, |xi| {
             let back = SE2::exp(&xi).log();
-            prop_assert!(close(xi.as_slice(), back.as_slice(), 1e-9), "{xi} -> {back}");
+            prop_assert!(
+                close(xi.as_slice(), back.as_slice(), 1e-9),
+                "{xi} -> {back}"
+            );
             Ok(())
         })
         .unwrap();
@@ -105,7 +132,8 @@ fn se2_exp_log_round_trip_and_wrapping() {
 #[test]
 fn right_jacobians_match_numerical_derivatives() {
     let h = 1e-6;
-    let tangent = (rotation_vector(), vec3(5.0)).prop_map(|(w, r)| Vector6::new(w.x, w.y, w.z, r.x, r.y, r.z));
+    let tangent = (rotation_vector(), vec3(5.0))
+        .prop_map(|(w, r)| Vector6::new(w.x, w.y, w.z, r.x, r.y, r.z));
     runner()
         .run(&tangent, |xi| {
             let x = SE3::exp(&xi);
@@ -114,11 +142,19 @@ fn right_jacobians_match_numerical_derivatives() {
             for k in 0..6 {
                 let mut d = Vector6::zeros();
                 d[k] = h;
-                let num_inv = (x.compose(&SE3::exp(&d)).log() - x.compose(&SE3::exp(&-d)).log()) / (2.0 * h);
-                prop_assert!((num_inv - jr_inv.column(k)).amax() < 1e-5 * (1.0 + jr_inv.amax()), "Jr⁻¹ col {k}");
-                let num = (x.inverse().compose(&SE3::exp(&(xi + d))).log() - x.inverse().compose(&SE3::exp(&(xi - d))).log())
+                let num_inv =
+                    (x.compose(&SE3::exp(&d)).log() - x.compose(&SE3::exp(&-d)).log()) / (2.0 * h);
+                prop_assert!(
+                    (num_inv - jr_inv.column(k)).amax() < 1e-5 * (1.0 + jr_inv.amax()),
+                    "Jr⁻¹ col {k}"
+                );
+                let num = (x.inverse().compose(&SE3::exp(&(xi + d))).log()
+                    - x.inverse().compose(&SE3::exp(&(xi - d))).log())
                     / (2.0 * h);
-                prop_assert!((num - jr.column(k)).amax() < 1e-5 * (1.0 + jr.amax()), "Jr col {k}");
+                prop_assert!(
+                    (num - jr.column(k)).amax() < 1e-5 * (1.0 + jr.amax()),
+                    "Jr col {k}"
+                );
             }
             prop_assert!((jr * jr_inv - nalgebra::Matrix6::identity()).amax() < 1e-8);
             Ok(())
@@ -133,9 +169,11 @@ fn right_jacobians_match_numerical_derivatives() {
             for k in 0..3 {
                 let mut d = Vector3::zeros();
                 d[k] = h;
-                let num_inv = (x.compose(&SE2::exp(&d)).log() - x.compose(&SE2::exp(&-d)).log()) / (2.0 * h);
+                let num_inv =
+                    (x.compose(&SE2::exp(&d)).log() - x.compose(&SE2::exp(&-d)).log()) / (2.0 * h);
                 prop_assert!((num_inv - jr_inv.column(k)).amax() < 1e-5 * (1.0 + jr_inv.amax()));
-                let num = (x.inverse().compose(&SE2::exp(&(xi + d))).log() - x.inverse().compose(&SE2::exp(&(xi - d))).log())
+                let num = (x.inverse().compose(&SE2::exp(&(xi + d))).log()
+                    - x.inverse().compose(&SE2::exp(&(xi - d))).log())
                     / (2.0 * h);
                 prop_assert!((num - jr.column(k)).amax() < 1e-5 * (1.0 + jr.amax()));
             }
@@ -143,7 +181,11 @@ fn right_jacobians_match_numerical_derivatives() {
         })
         .unwrap();
     // Near θ = 0 the series branches agree with the closed forms' limits.
-    for w in [Vector3::new(1e-9, -2e-9, 5e-10), Vector3::new(0.009, 0.0, 0.0), Vector3::new(0.0, 0.011, 0.0)] {
+    for w in [
+        Vector3::new(1e-9, -2e-9, 5e-10),
+        Vector3::new(0.009, 0.0, 0.0),
+        Vector3::new(0.0, 0.011, 0.0),
+    ] {
         let xi = Vector6::new(w.x, w.y, w.z, 0.3, -0.2, 0.1);
         let prod = SE3::right_jacobian(&xi) * SE3::right_jacobian_inverse(&xi);
         assert!((prod - nalgebra::Matrix6::identity()).amax() < 1e-12);
@@ -156,7 +198,13 @@ fn retract_and_local_are_inverse_for_every_variable_type_far_from_the_origin() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     let offset = Vector3::new(500.0, -300.0, 20.0);
     for _ in 0..200 {
-        let mut r3 = |s: f64| Vector3::new(rng.random_range(-s..s), rng.random_range(-s..s), rng.random_range(-s..s));
+        let mut r3 = |s: f64| {
+            Vector3::new(
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+            )
+        };
         let w = r3(1.8);
         let t = offset + r3(5.0);
         let n = Unit3::new(Vector3::new(0.3, -0.2, 0.9) + r3(0.5)).unwrap();
@@ -170,10 +218,16 @@ fn retract_and_local_are_inverse_for_every_variable_type_far_from_the_origin() {
         ];
         for v in values {
             let d = v.dim();
-            let delta: Vec<f64> = (0..d).map(|k| delta_scale[k % 3] * (1.0 + k as f64 * 0.1)).collect();
+            let delta: Vec<f64> = (0..d)
+                .map(|k| delta_scale[k % 3] * (1.0 + k as f64 * 0.1))
+                .collect();
             let moved = v.retract(&delta);
             let back = v.local(&moved).unwrap();
-            assert!(close(&delta, back.as_slice(), 1e-9), "{}: {delta:?} -> {back}", v.type_name());
+            assert!(
+                close(&delta, back.as_slice(), 1e-9),
+                "{}: {delta:?} -> {back}",
+                v.type_name()
+            );
             let zero = v.local(&v).unwrap();
             assert!(zero.amax() < 1e-9, "{}", v.type_name());
         }
@@ -182,7 +236,13 @@ fn retract_and_local_are_inverse_for_every_variable_type_far_from_the_origin() {
 
 #[test]
 fn unit3_basis_is_orthonormal_for_normals_along_the_axes() {
-    for v in [Vector3::x(), Vector3::y(), Vector3::z(), -Vector3::z(), Vector3::new(1.0, 1.0, 1.0)] {
+    for v in [
+        Vector3::x(),
+        Vector3::y(),
+        Vector3::z(),
+        -Vector3::z(),
+        Vector3::new(1.0, 1.0, 1.0),
+    ] {
         let u = Unit3::new(v).unwrap();
         let b = u.basis();
         assert!((b.transpose() * b - nalgebra::Matrix2::identity()).amax() < 1e-15);
@@ -213,5 +273,11 @@ fn plane_far_from_origin_keeps_precision_about_its_anchor() {
     // d itself is about −0.38 even though the anchor is far along x.
     assert!((plane.d() + 0.38).abs() < 1e-12);
     let v = DVector::from_column_slice(&[1e-3, 0.0, 0.0]);
-    assert_eq!(Value::Plane3(plane).local(&Value::Plane3(tilted)).unwrap().len(), v.len());
+    assert_eq!(
+        Value::Plane3(plane)
+            .local(&Value::Plane3(tilted))
+            .unwrap()
+            .len(),
+        v.len()
+    );
 }

@@ -57,8 +57,11 @@ pub enum G2oCommand {
         #[arg(long, value_enum, default_value = "levenberg")]
         damping: DampingArg,
         /// LM λ update.
-        #[arg(long, value_enum, default_value = "fixed")]
+        #[arg(long, value_enum, default_value = "nielsen")]
         lambda_schedule: ScheduleArg,
+        /// LM initial λ.
+        #[arg(long, default_value_t = 1e-9)]
+        initial_lambda: f64,
         #[arg(long, default_value_t = 1)]
         threads: usize,
         /// Write the optimized graph here (g2o).
@@ -79,6 +82,7 @@ pub fn run(command: G2oCommand) -> anyhow::Result<()> {
             max_iters,
             damping,
             lambda_schedule,
+            initial_lambda,
             threads,
             output,
             json,
@@ -110,6 +114,7 @@ pub fn run(command: G2oCommand) -> anyhow::Result<()> {
                     ScheduleArg::Fixed => LambdaSchedule::Fixed(10.0),
                     ScheduleArg::Nielsen => LambdaSchedule::Nielsen,
                 },
+                initial_lambda,
                 threads,
                 ..Default::default()
             };

@@ -51,7 +51,9 @@ fn upper_multiply_in_place(r: &DMatrix<f64>, v: &mut [f64]) {
 /// The same for a fixed size, so the loops unroll.
 #[inline(always)]
 fn upper_multiply_fixed<const N: usize>(rs: &[f64], v: &mut [f64]) {
-    let Ok(v) = <&mut [f64; N]>::try_from(v) else { return };
+    let Ok(v) = <&mut [f64; N]>::try_from(v) else {
+        return;
+    };
     let (rs, _) = rs.as_chunks::<N>();
     for i in 0..N {
         let mut s = 0.0;

@@ -100,7 +100,9 @@ fn solve_linear(
     Ok((0..nodes)
         .map(|node| match known.get(&node) {
             Some(x) => x.clone(),
-            None => DMatrix::from_fn(d, ncols, |r, col| b[col * n + pattern.offsets()[unknown_of[node]] + r]),
+            None => DMatrix::from_fn(d, ncols, |r, col| {
+                b[col * n + pattern.offsets()[unknown_of[node]] + r]
+            }),
         })
         .collect())
 }

@@ -6,8 +6,8 @@
 //! predicts: a step is taken when ϱ > 0. λ then follows either Nielsen's rule
 //! (Madsen, Nielsen, Tingleff, "Methods for non-linear least squares problems",
 //! 2004, §3.2: λ·max(1/3, 1 − (2ϱ − 1)³) on success, λ·ν with ν doubling on failure)
-//! or GTSAM's fixed factor (÷10 on success, ×10 on failure). See
-//! [`super::options::LambdaSchedule`] for why the fixed factor is the default.
+//! (the default) or GTSAM's fixed factor (÷10 on success, ×10 on failure); see
+//! [`super::options::LambdaSchedule`] for the measurements behind the default.
 
 use std::collections::BTreeSet;
 use std::time::Instant;
@@ -98,7 +98,8 @@ pub fn optimize(
     report.factors = graph.len();
 
     let t = Instant::now();
-    let (mut ne, mut state) = NormalEquations::new(graph, initial, |k| fixed.contains(&k), options.threads)?;
+    let (mut ne, mut state) =
+        NormalEquations::new(graph, initial, |k| fixed.contains(&k), options.threads)?;
     report.variables = ne.variable_of_block.len();
     report.unknowns = ne.pattern.size();
     ne.linearize(graph, &state)?;
@@ -121,7 +122,11 @@ pub fn optimize(
     let mut scaling = vec![0.0; n];
     let mut lambda = options.initial_lambda;
     let mut nu = 2.0;
-    let mut kept = Kept { hessian: vec![0.0; ne.hessian.len()], gradient: vec![0.0; n], cost };
+    let mut kept = Kept {
+        hessian: vec![0.0; ne.hessian.len()],
+        gradient: vec![0.0; n],
+        cost,
+    };
 
     let termination = 'outer: loop {
         if cost == 0.0 {
@@ -173,7 +178,11 @@ pub fn optimize(
             SolveReport::add(&mut report.solve_seconds, t.elapsed());
 
             // Decrease predicted by the linear model: ½·δᵀ(λ·D·δ − g) (LM) or −½·gᵀδ (GN).
-            let damping = if options.method == Method::LevenbergMarquardt { lambda } else { 0.0 };
+            let damping = if options.method == Method::LevenbergMarquardt {
+                lambda
+            } else {
+                0.0
+            };
             let predicted: f64 = 0.5
                 * delta
                     .iter()
@@ -205,7 +214,12 @@ pub fn optimize(
             };
             if taken {
                 if options.method == Method::LevenbergMarquardt {
-                    lower(&mut lambda, &mut nu, actual / predicted, options.lambda_schedule);
+                    lower(
+                        &mut lambda,
+                        &mut nu,
+                        actual / predicted,
+                        options.lambda_schedule,
+                    );
                 }
                 break (candidate, candidate_cost);
             }
@@ -236,5 +250,8 @@ pub fn optimize(
     report.termination = termination;
     report.final_cost = cost;
     report.total_seconds = start.elapsed().as_secs_f64();
-    Ok(Solution { values: ne.values(&state), report })
+    Ok(Solution {
+        values: ne.values(&state),
+        report,
+    })
 }

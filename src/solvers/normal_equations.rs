@@ -73,7 +73,12 @@ fn with_variables<R>(state: &[Value], variables: &[usize], f: impl FnOnce(&[&Val
 
 /// The upper triangle of JᵀJ and all of Jᵀr, from contiguous columns of J
 /// (monomorphised for the common residual sizes so the dot products unroll).
-fn normal_blocks(j: &DMatrix<f64>, r: &DVector<f64>, hessian: &mut DMatrix<f64>, gradient: &mut DVector<f64>) {
+fn normal_blocks(
+    j: &DMatrix<f64>,
+    r: &DVector<f64>,
+    hessian: &mut DMatrix<f64>,
+    gradient: &mut DVector<f64>,
+) {
     match j.nrows() {
         1 => normal_blocks_fixed::<1>(j, r, hessian, gradient),
         2 => normal_blocks_fixed::<2>(j, r, hessian, gradient),
@@ -85,7 +90,11 @@ fn normal_blocks(j: &DMatrix<f64>, r: &DVector<f64>, hessian: &mut DMatrix<f64>,
             for q in 0..n {
                 let cq = &js[q * m..(q + 1) * m];
                 for p in 0..=q {
-                    h[q * n + p] = js[p * m..(p + 1) * m].iter().zip(cq).map(|(a, b)| a * b).sum();
+                    h[q * n + p] = js[p * m..(p + 1) * m]
+                        .iter()
+                        .zip(cq)
+                        .map(|(a, b)| a * b)
+                        .sum();
                 }
                 gradient[q] = cq.iter().zip(rs).map(|(a, b)| a * b).sum();
             }
@@ -102,7 +111,9 @@ fn normal_blocks_fixed<const M: usize>(
 ) {
     let n = j.ncols();
     let (columns, _) = j.as_slice().as_chunks::<M>();
-    let Ok(rs) = <&[f64; M]>::try_from(r.as_slice()) else { return };
+    let Ok(rs) = <&[f64; M]>::try_from(r.as_slice()) else {
+        return;
+    };
     let h = hessian.as_mut_slice();
     for (q, cq) in columns.iter().enumerate() {
         for (p, cp) in columns[..=q].iter().enumerate() {
@@ -149,7 +160,9 @@ impl NormalEquations {
             let mut free = Vec::new();
             let mut col = 0;
             for k in entry.factor.keys() {
-                let i = keys.binary_search(k).map_err(|_| SolverError::MissingValue(*k))?;
+                let i = keys
+                    .binary_search(k)
+                    .map_err(|_| SolverError::MissingValue(*k))?;
                 variables.push(i);
                 let d = state[i].dim();
                 if let Some(b) = block_of[i] {
@@ -164,12 +177,20 @@ impl NormalEquations {
             }
             let m = entry.factor.residual_dim();
             workspaces.push(Workspace {
-                whitened: Whitened { residual: DVector::zeros(m), jacobian: DMatrix::zeros(m, col), cost: 0.0 },
+                whitened: Whitened {
+                    residual: DVector::zeros(m),
+                    jacobian: DMatrix::zeros(m, col),
+                    cost: 0.0,
+                },
                 hessian: DMatrix::zeros(col, col),
                 gradient: DVector::zeros(col),
                 residual: DVector::zeros(m),
             });
-            layouts.push(FactorLayout { variables, free, slots: Vec::new() });
+            layouts.push(FactorLayout {
+                variables,
+                free,
+                slots: Vec::new(),
+            });
         }
         let pattern = BlockPattern::new(dims, pairs);
         for layout in &mut layouts {
@@ -217,7 +238,13 @@ impl NormalEquations {
         let layouts = &self.layouts;
         let run = |(i, ws): (usize, &mut Workspace)| f(i, &entries[i], &layouts[i], ws);
         let results: Vec<Result<(), SolverError>> = match &self.pool {
-            Some(pool) => pool.install(|| self.workspaces.par_iter_mut().enumerate().map(run).collect()),
+            Some(pool) => pool.install(|| {
+                self.workspaces
+                    .par_iter_mut()
+                    .enumerate()
+                    .map(run)
+                    .collect()
+            }),
             None => self.workspaces.iter_mut().enumerate().map(run).collect(),
         };
         results.into_iter().collect()
@@ -226,10 +253,17 @@ impl NormalEquations {
     /// The total cost at `state`, summed in factor order (no Jacobians).
     pub fn cost(&mut self, graph: &FactorGraph, state: &[Value]) -> Result<f64, SolverError> {
         self.for_each_factor(graph, |i, entry, layout, ws| {
-            with_variables(state, &layout.variables, |vals| entry.factor.evaluate(vals, &mut ws.residual, None))
-                .map_err(|source| SolverError::Factor { index: i, kind: entry.kind, source })?;
+            with_variables(state, &layout.variables, |vals| {
+                entry.factor.evaluate(vals, &mut ws.residual, None)
+            })
+            .map_err(|source| SolverError::Factor {
+                index: i,
+                kind: entry.kind,
+                source,
+            })?;
             entry.noise.whiten_in_place(&mut ws.residual);
-            ws.whitened.cost = crate::graph::robust::loss(entry.kernel.as_ref(), ws.residual.norm());
+            ws.whitened.cost =
+                crate::graph::robust::loss(entry.kernel.as_ref(), ws.residual.norm());
             Ok(())
         })?;
         Ok(self.workspaces.iter().map(|w| w.whitened.cost).sum())
@@ -238,13 +272,23 @@ impl NormalEquations {
     /// Linearizes every factor at `state` and assembles JᵀJ, Jᵀr and the cost.
     pub fn linearize(&mut self, graph: &FactorGraph, state: &[Value]) -> Result<(), SolverError> {
         self.for_each_factor(graph, |i, entry, layout, ws| {
-            with_variables(state, &layout.variables, |vals| entry.linearize_into(vals, &mut ws.whitened))
-                .map_err(|source| SolverError::Factor { index: i, kind: entry.kind, source })?;
+            with_variables(state, &layout.variables, |vals| {
+                entry.linearize_into(vals, &mut ws.whitened)
+            })
+            .map_err(|source| SolverError::Factor {
+                index: i,
+                kind: entry.kind,
+                source,
+            })?;
             let w = &ws.whitened;
             if !w.cost.is_finite() || w.jacobian.iter().any(|v| !v.is_finite()) {
                 let keys = entry.factor.keys();
                 return Err(SolverError::NonFinite {
-                    what: format!("factor {i} ({}) on {} has a non-finite residual or Jacobian", entry.kind, key_list(keys)),
+                    what: format!(
+                        "factor {i} ({}) on {} has a non-finite residual or Jacobian",
+                        entry.kind,
+                        key_list(keys)
+                    ),
                 });
             }
             normal_blocks(&w.jacobian, &w.residual, &mut ws.hessian, &mut ws.gradient);
@@ -266,7 +310,8 @@ impl NormalEquations {
             let h = &ws.hessian;
             for &(a, b, slot) in &layout.slots {
                 let (ca, cb) = (layout.free[a].0, layout.free[b].0);
-                self.pattern.add_block(&mut self.hessian, slot, h.as_slice(), h.nrows(), ca, cb);
+                self.pattern
+                    .add_block(&mut self.hessian, slot, h.as_slice(), h.nrows(), ca, cb);
             }
         }
         self.cost = cost;
@@ -301,5 +346,8 @@ impl NormalEquations {
 
 /// `x1, x2` for messages.
 pub fn key_list(keys: &[Key]) -> String {
-    keys.iter().map(|k| k.to_string()).collect::<Vec<_>>().join(", ")
+    keys.iter()
+        .map(|k| k.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }

@@ -37,11 +37,11 @@ pub enum Damping {
 /// How LM moves λ after each trial step.
 ///
 /// Measured on the 16 pose graphs of ../shared/data/posegraph from their file
-/// guesses (README, "Damping"): both reach GTSAM's costs on 15 files; on
-/// sphere_bignoise_vertex3, where LM from the file's guess creeps through 100
-/// iterations in every solver, the fixed factor ends at 3.71e6 and Nielsen's rule
-/// at 3.86e6 (GTSAM: 3.76e6); Nielsen's rule needs fewer iterations on ais2klinik
-/// (42 against 77) and more on parking-garage (10 against 7).
+/// guesses (`scripts/check_posegraphs.py`): Nielsen's rule from λ₀ = 1e-9 reaches
+/// GTSAM's cost or lower on all 16 and needs fewer iterations where it matters
+/// (ais2klinik 11 against 77, parking-garage 4 against 7, sphere_bignoise_vertex3
+/// 3.62e6 against 3.76e6 after 100); the fixed factor with λ₀ = 1e-5 retraces
+/// GTSAM's own path and is kept for comparisons with it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LambdaSchedule {
     /// Nielsen's rule: λ·max(1/3, 1 − (2ϱ − 1)³) on success, λ·ν, ν ← 2ν on failure.
@@ -67,7 +67,7 @@ pub struct SolverOptions {
     pub damping: Damping,
     /// LM: how λ changes between steps.
     pub lambda_schedule: LambdaSchedule,
-    /// LM: initial λ.
+    /// LM: initial λ (absolute with Levenberg damping, relative with Marquardt's).
     pub initial_lambda: f64,
     /// LM: give up when the damping grows past this.
     pub max_lambda: f64,
@@ -84,8 +84,8 @@ impl Default for SolverOptions {
             absolute_tolerance: 1e-6,
             gradient_tolerance: 1e-12,
             damping: Damping::Levenberg,
-            lambda_schedule: LambdaSchedule::Fixed(10.0),
-            initial_lambda: 1e-5,
+            lambda_schedule: LambdaSchedule::Nielsen,
+            initial_lambda: 1e-9,
             max_lambda: 1e12,
             threads: 1,
         }

@@ -103,9 +103,9 @@ impl SparseCholesky {
                 self.factorized = true;
                 Ok(())
             }
-            Err(LltError::NonPositivePivot { index }) => Err(CholeskyError::NotPositiveDefinite {
-                scalar: index,
-            }),
+            Err(LltError::NonPositivePivot { index }) => {
+                Err(CholeskyError::NotPositiveDefinite { scalar: index })
+            }
         }
     }
 

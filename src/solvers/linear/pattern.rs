@@ -58,7 +58,13 @@ fn amd_order(adjacency: &[Vec<usize>]) -> Vec<usize> {
     let mut perm_inv = vec![0usize; nb];
     let sym = SymbolicSparseColMatRef::new_checked(nb, nb, &col_ptr, None, &row_idx);
     let mut mem = MemBuffer::new(amd::order_scratch::<usize>(nb, row_idx.len()));
-    match amd::order(&mut perm, &mut perm_inv, sym, amd::Control::default(), MemStack::new(&mut mem)) {
+    match amd::order(
+        &mut perm,
+        &mut perm_inv,
+        sym,
+        amd::Control::default(),
+        MemStack::new(&mut mem),
+    ) {
         Ok(_) => perm,
         // AMD only fails on index overflow; the natural order is still correct.
         Err(_) => (0..nb).collect(),
@@ -99,8 +105,11 @@ impl BlockPattern {
         col_ptr.push(0);
         for &c in &order {
             // Row blocks of column c: neighbours at or before c in elimination order.
-            let mut rows: Vec<usize> =
-                adjacency[c].iter().map(|&r| position[r]).filter(|&p| p <= position[c]).collect();
+            let mut rows: Vec<usize> = adjacency[c]
+                .iter()
+                .map(|&r| position[r])
+                .filter(|&p| p <= position[c])
+                .collect();
             rows.sort_unstable();
             let mut prefix = 0;
             let mut col = Vec::with_capacity(rows.len());
@@ -118,7 +127,15 @@ impl BlockPattern {
             }
             columns[c] = col;
         }
-        BlockPattern { dims, offsets, position, order, columns, col_ptr, row_idx }
+        BlockPattern {
+            dims,
+            offsets,
+            position,
+            order,
+            columns,
+            col_ptr,
+            row_idx,
+        }
     }
 
     pub fn block_count(&self) -> usize {
@@ -149,7 +166,10 @@ impl BlockPattern {
     /// The block and component of scalar unknown `k`.
     pub fn locate(&self, k: usize) -> (usize, usize) {
         // Blocks are contiguous in elimination order: find the place p whose range holds k.
-        let p = self.order.partition_point(|&b| self.offsets[b] <= k).saturating_sub(1);
+        let p = self
+            .order
+            .partition_point(|&b| self.offsets[b] <= k)
+            .saturating_sub(1);
         let b = self.order[p];
         (b, k - self.offsets[b])
     }
@@ -160,8 +180,15 @@ impl BlockPattern {
         let transposed = self.position[a] > self.position[b];
         let (r, c) = if transposed { (b, a) } else { (a, b) };
         let col = &self.columns[c];
-        let i = col.binary_search_by_key(&self.position[r], |(p, _)| *p).ok()?;
-        Some(BlockSlot { row_block: r, col_block: c, prefix: col[i].1, transposed })
+        let i = col
+            .binary_search_by_key(&self.position[r], |(p, _)| *p)
+            .ok()?;
+        Some(BlockSlot {
+            row_block: r,
+            col_block: c,
+            prefix: col[i].1,
+            transposed,
+        })
     }
 
     /// Adds a block into `values`: `source` is a column-major matrix with `ld`
@@ -169,7 +196,15 @@ impl BlockPattern {
     /// of its block b, is `source[(col0 + j)·ld + row0 + i]`. For a diagonal slot
     /// only the upper triangle is read.
     #[inline]
-    pub fn add_block(&self, values: &mut [f64], slot: BlockSlot, source: &[f64], ld: usize, row0: usize, col0: usize) {
+    pub fn add_block(
+        &self,
+        values: &mut [f64],
+        slot: BlockSlot,
+        source: &[f64],
+        ld: usize,
+        row0: usize,
+        col0: usize,
+    ) {
         let (r, c) = (slot.row_block, slot.col_block);
         let off_c = self.offsets[c];
         for j in 0..self.dims[c] {
@@ -223,8 +258,17 @@ mod tests {
         // Block (0, 2): 2×1, entries 10 + i.
         p.add_block(&mut values, p.slot(0, 2).unwrap(), &[10.0, 11.0], 2, 0, 0);
         // Block (2, 1) given as 1×3 with entries 20 + j, inside a 2-row source at row 1.
-        p.add_block(&mut values, p.slot(2, 1).unwrap(), &[0.0, 20.0, 0.0, 21.0, 0.0, 22.0], 2, 1, 0);
-        let diag: Vec<f64> = (0..9).map(|k| 100.0 + ((k % 3).min(k / 3) * 3 + (k % 3).max(k / 3)) as f64).collect();
+        p.add_block(
+            &mut values,
+            p.slot(2, 1).unwrap(),
+            &[0.0, 20.0, 0.0, 21.0, 0.0, 22.0],
+            2,
+            1,
+            0,
+        );
+        let diag: Vec<f64> = (0..9)
+            .map(|k| 100.0 + ((k % 3).min(k / 3) * 3 + (k % 3).max(k / 3)) as f64)
+            .collect();
         p.add_block(&mut values, p.slot(1, 1).unwrap(), &diag, 3, 0, 0);
         let d = dense(&p, &values);
         let o = p.offsets();
