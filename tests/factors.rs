@@ -1,11 +1,16 @@
 //! Every factor's analytic Jacobian against central differences, at seeded random
 //! points with non-zero residuals, raw and whitened with each robust kernel.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use nalgebra::{DMatrix, Vector3, Vector6};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rowslam::graph::factors::{BetweenSE2, BetweenSE3, PriorSE2, PriorSE3};
 use rowslam::graph::key::{x2, X};
+use rowslam::graph::testing::{
+    analytic_jacobian, assert_whitened_jacobian_matches, numerical_jacobian,
+};
 use rowslam::graph::{
     Factor, FactorGraph, FactorKind, NoiseModel, RobustKernel, Value, SE2, SE3, SO3,
 };
@@ -32,33 +37,10 @@ fn random_se2(rng: &mut ChaCha8Rng) -> SE2 {
     )
 }
 
-/// Max |analytic − numerical| relative to the Jacobian's size.
+/// Max |analytic − numerical| relative to the Jacobian's size, and ‖r‖.
 fn jacobian_error(factor: &dyn Factor, values: &[Value]) -> (f64, f64) {
-    let refs: Vec<&Value> = values.iter().collect();
-    let m = factor.residual_dim();
-    let cols: usize = values.iter().map(|v| v.dim()).sum();
-    let mut r = nalgebra::DVector::zeros(m);
-    let mut j = DMatrix::zeros(m, cols);
-    factor.evaluate(&refs, &mut r, Some(&mut j)).unwrap();
-    let h = 1e-6;
-    let mut num = DMatrix::zeros(m, cols);
-    let mut col = 0;
-    for k in 0..values.len() {
-        for i in 0..values[k].dim() {
-            let eval = |s: f64| {
-                let mut d = vec![0.0; values[k].dim()];
-                d[i] = s * h;
-                let mut p = values.to_vec();
-                p[k] = values[k].retract(&d);
-                let refs: Vec<&Value> = p.iter().collect();
-                let mut out = nalgebra::DVector::zeros(m);
-                factor.evaluate(&refs, &mut out, None).unwrap();
-                out
-            };
-            num.set_column(col, &((eval(1.0) - eval(-1.0)) / (2.0 * h)));
-            col += 1;
-        }
-    }
+    let (r, j) = analytic_jacobian(factor, values);
+    let num = numerical_jacobian(factor, values, 1e-6);
     ((&j - &num).amax() / (1.0 + num.amax()), r.norm())
 }
 
@@ -176,6 +158,7 @@ fn whitened_and_robust_linearization_is_consistent_with_the_cost() {
             // The analytic Jacobian itself is numerically right here too.
             let (err, _) = jacobian_error(entry.factor.as_ref(), &vals);
             assert!(err < 1e-5);
+            assert_whitened_jacobian_matches(entry, &vals, 1e-5);
         }
     }
 }

@@ -1,6 +1,8 @@
 //! Group and manifold laws of SO(3), SE(3), SE(2), Unit3 and Plane3, as property
 //! tests with a fixed seed, and their Jacobians against numerical derivatives.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use nalgebra::{DVector, Vector2, Vector3, Vector6};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};

@@ -2,8 +2,8 @@
 //! factors and their containers, and the file formats. Knows nothing of faer.
 
 pub mod factor;
+pub mod factor_graph;
 pub mod factors;
-pub mod graph;
 pub mod io;
 pub mod key;
 pub mod lie;
@@ -14,11 +14,12 @@ pub mod unit3;
 pub mod values;
 pub mod variable;
 
-#[cfg(test)]
+/// Numerical-derivative helpers for tests of factors (here and downstream).
+#[allow(clippy::expect_used, clippy::panic)]
 pub mod testing;
 
 pub use factor::{Factor, FactorError, FactorKind};
-pub use graph::{FactorEntry, FactorGraph, GraphError, Whitened};
+pub use factor_graph::{FactorEntry, FactorGraph, GraphError, Whitened};
 pub use key::{Key, TypedKey};
 pub use lie::{SE2, SE3, SO3};
 pub use noise::NoiseModel;

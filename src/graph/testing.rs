@@ -13,7 +13,7 @@ pub fn numerical_jacobian(factor: &dyn Factor, values: &[Value], h: f64) -> DMat
     let mut col = 0;
     for k in 0..values.len() {
         for i in 0..values[k].dim() {
-            let mut eval = |sign: f64| {
+            let eval = |sign: f64| {
                 let mut delta = vec![0.0; values[k].dim()];
                 delta[i] = sign * h;
                 let mut perturbed = values.to_vec();

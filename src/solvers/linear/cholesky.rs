@@ -129,3 +129,29 @@ impl SparseCholesky {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An indefinite block is reported at a scalar that maps back to that block.
+    #[test]
+    fn failed_pivot_maps_back_to_its_block() {
+        let p = BlockPattern::new(vec![2, 3, 1], [(0, 1), (1, 2)]);
+        let mut values = vec![0.0; p.nnz()];
+        for k in 0..p.size() {
+            values[p.diagonal_index(k)] = 4.0;
+        }
+        let mut chol = SparseCholesky::new(&p, 1).unwrap();
+        chol.factorize(&values).unwrap();
+        let mut x = vec![1.0; p.size()];
+        chol.solve_in_place(&mut x, 1).unwrap();
+        assert!(x.iter().all(|v| (v - 0.25).abs() < 1e-15));
+        // Make component 1 of block 1 negative.
+        values[p.diagonal_index(p.offsets()[1] + 1)] = -1.0;
+        let Err(CholeskyError::NotPositiveDefinite { scalar }) = chol.factorize(&values) else {
+            panic!()
+        };
+        assert_eq!(p.locate(scalar), (1, 1));
+    }
+}

@@ -236,7 +236,8 @@ impl BlockPattern {
 mod tests {
     use super::*;
 
-    /// The dense matrix the pattern stores, indexed by (block, component).
+    /// The dense matrix the pattern stores, indexed by scalar.
+    #[allow(clippy::needless_range_loop)]
     fn dense(p: &BlockPattern, values: &[f64]) -> Vec<Vec<f64>> {
         let n = p.size();
         let mut d = vec![vec![0.0; n]; n];
