@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The main job on the shipped data: optimize the real pose graphs in
+# datasets/posegraph from their own guess and from the chordal start, and print
+# the final costs next to GTSAM 4.3's (datasets/posegraph/reference_costs.json).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bin=$(scripts/build.sh)
+out=${OUT:-out/demo}
+mkdir -p "$out"
+printf '%-18s %-8s %16s %16s %6s %9s\n' file init final_cost gtsam_lm iters seconds
+for f in datasets/posegraph/*.g2o; do
+    name=$(basename "$f")
+    for init in file chordal; do
+        json=$("$bin" g2o solve "$f" --init "$init" --json -o "$out/${name%.g2o}.$init.g2o")
+        python3 - "$json" "$name" "$init" <<'PY'
+import json, sys
+r = json.loads(sys.argv[1]); ref = json.load(open("datasets/posegraph/reference_costs.json"))[sys.argv[2]]
+print("%-18s %-8s %16.9f %16.9f %6d %9.3f" % (sys.argv[2], sys.argv[3], r["final_cost"], ref["gtsam_lm"], r["iterations"], r["solve_seconds"]))
+PY
+    done
+done
+echo "optimized graphs written to $out/"
