@@ -6,8 +6,9 @@ written to g2o and re-scored by ../shared/bench/score_g2o.py (GTSAM's own cost o
 VERTEX lines). Checks, as the factor-graph issue states them:
   file init:    cost <= GTSAM 4.3 LM from the same start x (1 + 1e-6)
   chordal init: on needs_global_init files, cost <= best x (1 + 1e-6);
-                elsewhere no higher than the file-init result (to 1e-9 relative:
-                both runs stop at the same minimum within the stopping tolerance).
+                elsewhere no higher than the file-init result x (1 + 1e-6) (both
+                runs stop at the same minimum, each within the 1e-6 relative stopping
+                tolerance, so their last digits differ either way).
 Usage: .venv/bin/python scripts/check_posegraphs.py [--bin PATH] [FILES...]
 """
 import argparse, glob, json, os, subprocess, sys, tempfile
@@ -45,7 +46,7 @@ def main():
             elif r.get("needs_global_init"):
                 verdict = "ok" if cost <= r["best"] * (1 + 1e-6) else "FAIL"
             else:
-                verdict = "ok" if cost <= costs["file"] * (1 + 1e-9) else "FAIL"
+                verdict = "ok" if cost <= costs["file"] * (1 + 1e-6) else "FAIL"
             failures += verdict != "ok"
             print("| %s | %s | %.9f | %.9f | %.9f | %d | %s |" % (name, init, cost, r["gtsam_lm"], r["best"], rec["iterations"], verdict))
     print("\n%d checks failed" % failures)

@@ -26,6 +26,9 @@ pub enum CholeskyError {
     Internal(String),
 }
 
+/// Below this many unknowns the simplicial factorization is used.
+const SUPERNODAL_MIN_SIZE: usize = 300;
+
 /// Symbolic analysis of one pattern and the numeric factor of its last matrix.
 pub struct SparseCholesky {
     symbolic: SymbolicCholesky<usize>,
@@ -51,8 +54,13 @@ impl SparseCholesky {
             SymmetricOrdering::Identity,
             CholeskySymbolicParams {
                 // Block-structured systems (6×6 pose blocks) factor 2–3× faster
-                // supernodally even where faer's flop heuristic picks simplicial.
-                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+                // supernodally even where faer's flop heuristic picks simplicial;
+                // tiny ones (a few dozen unknowns) are faster simplicial.
+                supernodal_flop_ratio_threshold: if n >= SUPERNODAL_MIN_SIZE {
+                    SupernodalThreshold::FORCE_SUPERNODAL
+                } else {
+                    SupernodalThreshold::FORCE_SIMPLICIAL
+                },
                 ..Default::default()
             },
         )
