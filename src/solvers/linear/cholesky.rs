@@ -6,7 +6,7 @@ use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltError;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
     SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
@@ -112,7 +112,11 @@ impl SparseCholesky {
                 Ok(())
             }
             Err(LltError::NonPositivePivot { index }) => {
-                Err(CholeskyError::NotPositiveDefinite { scalar: index })
+                // faer 0.24 counts the failing pivot from 1 in the simplicial path and
+                // from 0 in the supernodal one.
+                let simplicial = matches!(self.symbolic.raw(), SymbolicCholeskyRaw::Simplicial(_));
+                let scalar = if simplicial { index.saturating_sub(1) } else { index };
+                Err(CholeskyError::NotPositiveDefinite { scalar })
             }
         }
     }
@@ -142,10 +146,18 @@ impl SparseCholesky {
 mod tests {
     use super::*;
 
-    /// An indefinite block is reported at a scalar that maps back to that block.
+    /// An indefinite block is reported at a scalar that maps back to that block,
+    /// in the simplicial (small) and the supernodal (large) paths alike.
     #[test]
     fn failed_pivot_maps_back_to_its_block() {
-        let p = BlockPattern::new(vec![2, 3, 1], [(0, 1), (1, 2)]);
+        failed_pivot_case(vec![2, 3, 1]);
+        let mut dims = vec![2, 3, 1];
+        dims.extend(std::iter::repeat_n(6, SUPERNODAL_MIN_SIZE / 6));
+        failed_pivot_case(dims);
+    }
+
+    fn failed_pivot_case(dims: Vec<usize>) {
+        let p = BlockPattern::new(dims, [(0, 1), (1, 2)]);
         let mut values = vec![0.0; p.nnz()];
         for k in 0..p.size() {
             values[p.diagonal_index(k)] = 4.0;
@@ -157,9 +169,8 @@ mod tests {
         assert!(x.iter().all(|v| (v - 0.25).abs() < 1e-15));
         // Make component 1 of block 1 negative.
         values[p.diagonal_index(p.offsets()[1] + 1)] = -1.0;
-        let Err(CholeskyError::NotPositiveDefinite { scalar }) = chol.factorize(&values) else {
-            panic!()
-        };
+        let result = chol.factorize(&values);
+        let Err(CholeskyError::NotPositiveDefinite { scalar }) = result else { panic!("{result:?}") };
         assert_eq!(p.locate(scalar), (1, 1));
     }
 }
