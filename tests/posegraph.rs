@@ -493,3 +493,91 @@ fn gtsam_scores_the_written_results_at_the_reported_cost() {
         );
     }
 }
+
+/// A simulated 2-D run with 20 % gross outliers among the loop closures: with a
+/// Cauchy kernel the estimate stays near the ground truth; without one it does not.
+#[test]
+fn robust_kernels_reject_outlier_loop_closures() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let n = 120u64;
+    // Ground truth: a lawnmower path of rows 1 m apart.
+    let truth: Vec<SE2> = (0..n)
+        .map(|i| {
+            let row = (i / 30) as f64;
+            let along = (i % 30) as f64 * 0.5;
+            let (x, th) = if (i / 30) % 2 == 0 {
+                (along, 0.0)
+            } else {
+                (14.5 - along, std::f64::consts::PI)
+            };
+            SE2::new(x, row, th)
+        })
+        .collect();
+    let sigma = [0.02, 0.02, 0.01];
+    let noisy = |z: SE2, rng: &mut ChaCha8Rng| {
+        let e = nalgebra::Vector3::new(
+            rng.random_range(-1.0..1.0) * sigma[0],
+            rng.random_range(-1.0..1.0) * sigma[1],
+            rng.random_range(-1.0..1.0) * sigma[2],
+        );
+        z.compose(&SE2::exp(&e))
+    };
+    let solve = |kernel: Option<rowslam::graph::RobustKernel>, rng: &mut ChaCha8Rng| {
+        let mut graph = FactorGraph::new();
+        let noise = NoiseModel::diagonal(&sigma).unwrap();
+        let mut initial = Values::new();
+        let mut pose = truth[0];
+        initial.insert(x2(0), pose);
+        for i in 0..n - 1 {
+            let z = noisy(truth[i as usize].between(&truth[i as usize + 1]), rng);
+            graph.add(
+                BetweenSE2::new(x2(i), x2(i + 1), z),
+                noise.clone(),
+                None,
+                FactorKind::Odometry,
+            );
+            pose = pose.compose(&z);
+            initial.insert(x2(i + 1), pose);
+        }
+        for k in 0..60 {
+            let (a, b) = (rng.random_range(0..n), rng.random_range(0..n));
+            if a == b {
+                continue;
+            }
+            let z = if k % 5 == 0 {
+                SE2::new(
+                    rng.random_range(-5.0..5.0),
+                    rng.random_range(-5.0..5.0),
+                    rng.random_range(-3.0..3.0),
+                )
+            } else {
+                noisy(truth[a as usize].between(&truth[b as usize]), rng)
+            };
+            graph.add(
+                BetweenSE2::new(x2(a), x2(b), z),
+                noise.clone(),
+                kernel,
+                FactorKind::LoopClosure,
+            );
+        }
+        let fixed: BTreeSet<_> = [x2(0).key()].into_iter().collect();
+        let solution = optimize(&graph, &initial, &fixed, &SolverOptions::default()).unwrap();
+        let err: f64 = (0..n)
+            .map(|i| {
+                (solution.values.get(x2(i)).unwrap().translation - truth[i as usize].translation)
+                    .norm_squared()
+            })
+            .sum::<f64>()
+            / n as f64;
+        err.sqrt()
+    };
+    let robust = solve(
+        Some(rowslam::graph::RobustKernel::Cauchy(1.0)),
+        &mut ChaCha8Rng::seed_from_u64(4),
+    );
+    let plain = solve(None, &mut ChaCha8Rng::seed_from_u64(4));
+    let _ = &mut rng;
+    eprintln!("position RMSE: robust {robust:.4} m, no kernel {plain:.4} m");
+    assert!(robust < 0.05, "robust RMSE {robust} m");
+    assert!(plain > 4.0 * robust, "plain {plain} m vs robust {robust} m");
+}

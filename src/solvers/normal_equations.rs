@@ -351,3 +351,94 @@ pub fn key_list(keys: &[Key]) -> String {
         .collect::<Vec<_>>()
         .join(", ")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::factors::{BetweenSE3, PriorSE3};
+    use crate::graph::key::X;
+    use crate::graph::{FactorKind, NoiseModel, RobustKernel, SE3};
+    use nalgebra::Vector6;
+
+    /// The assembled JᵀJ and Jᵀr equal a dense second computation from the
+    /// stacked whitened Jacobians of every factor, in the pattern's layout.
+    #[test]
+    fn assembly_matches_a_dense_reference() {
+        let mut graph = FactorGraph::new();
+        let mut values = Values::new();
+        let n = 7;
+        for i in 0..n {
+            let xi = Vector6::new(0.1 * i as f64, -0.2, 0.3, i as f64, 0.5 * i as f64, -1.0);
+            values.insert(X(i), SE3::exp(&xi));
+        }
+        let noise = NoiseModel::diagonal(&[0.1, 0.2, 0.1, 0.3, 0.3, 0.5]).unwrap();
+        graph.add(
+            PriorSE3::new(X(0), SE3::identity()),
+            noise.clone(),
+            None,
+            FactorKind::PosePrior,
+        );
+        let z = SE3::exp(&Vector6::new(0.05, 0.0, -0.1, 1.0, 0.2, 0.0));
+        for (a, b) in [
+            (0, 1),
+            (1, 2),
+            (2, 3),
+            (3, 4),
+            (4, 5),
+            (5, 6),
+            (0, 4),
+            (6, 2),
+            (3, 1),
+        ] {
+            let kernel = if a > b {
+                Some(RobustKernel::Cauchy(1.0))
+            } else {
+                None
+            };
+            graph.add(
+                BetweenSE3::new(X(a), X(b), z),
+                noise.clone(),
+                kernel,
+                FactorKind::LoopClosure,
+            );
+        }
+        // x5 held fixed: it gets no columns.
+        let (mut ne, state) =
+            NormalEquations::new(&graph, &values, |k| k == X(5).key(), 1).unwrap();
+        ne.linearize(&graph, &state).unwrap();
+
+        let size = ne.pattern.size();
+        let offsets = ne.pattern.offsets().to_vec();
+        let mut h = DMatrix::<f64>::zeros(size, size);
+        let mut g = DVector::<f64>::zeros(size);
+        let mut cost = 0.0;
+        for entry in graph.entries() {
+            let lin = entry.linearize(&values).unwrap();
+            cost += lin.cost;
+            // Scatter this factor's columns into the global layout.
+            let mut jg = DMatrix::<f64>::zeros(lin.jacobian.nrows(), size);
+            for (k, key) in entry.factor.keys().iter().enumerate() {
+                let i = ne.keys.binary_search(key).unwrap();
+                if let Some(b) = ne.block_of[i] {
+                    for c in 0..6 {
+                        jg.set_column(offsets[b] + c, &lin.jacobian.column(6 * k + c));
+                    }
+                }
+            }
+            h += jg.transpose() * &jg;
+            g += jg.transpose() * &lin.residual;
+        }
+        let mut assembled = DMatrix::<f64>::zeros(size, size);
+        let (cp, ri) = (ne.pattern.col_ptr(), ne.pattern.row_idx());
+        for j in 0..size {
+            for p in cp[j]..cp[j + 1] {
+                assembled[(ri[p], j)] = ne.hessian[p];
+                assembled[(j, ri[p])] = ne.hessian[p];
+            }
+        }
+        assert!((assembled - &h).amax() < 1e-9 * h.amax());
+        assert!((DVector::from_column_slice(&ne.gradient) - g).amax() < 1e-9);
+        assert!((ne.cost - cost).abs() < 1e-12 * cost);
+        assert_eq!(size, 6 * (n as usize - 1));
+    }
+}

@@ -6,8 +6,8 @@ use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltError;
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
-    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
-    SymmetricOrdering,
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymbolicCholeskyRaw, SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
@@ -115,7 +115,11 @@ impl SparseCholesky {
                 // faer 0.24 counts the failing pivot from 1 in the simplicial path and
                 // from 0 in the supernodal one.
                 let simplicial = matches!(self.symbolic.raw(), SymbolicCholeskyRaw::Simplicial(_));
-                let scalar = if simplicial { index.saturating_sub(1) } else { index };
+                let scalar = if simplicial {
+                    index.saturating_sub(1)
+                } else {
+                    index
+                };
                 Err(CholeskyError::NotPositiveDefinite { scalar })
             }
         }
@@ -170,7 +174,9 @@ mod tests {
         // Make component 1 of block 1 negative.
         values[p.diagonal_index(p.offsets()[1] + 1)] = -1.0;
         let result = chol.factorize(&values);
-        let Err(CholeskyError::NotPositiveDefinite { scalar }) = result else { panic!("{result:?}") };
+        let Err(CholeskyError::NotPositiveDefinite { scalar }) = result else {
+            panic!("{result:?}")
+        };
         assert_eq!(p.locate(scalar), (1, 1));
     }
 }
