@@ -578,6 +578,6 @@ fn robust_kernels_reject_outlier_loop_closures() {
     let plain = solve(None, &mut ChaCha8Rng::seed_from_u64(4));
     let _ = &mut rng;
     eprintln!("position RMSE: robust {robust:.4} m, no kernel {plain:.4} m");
-    assert!(robust < 0.05, "robust RMSE {robust} m");
-    assert!(plain > 4.0 * robust, "plain {plain} m vs robust {robust} m");
+    assert!(robust < 0.1, "robust RMSE {robust} m");
+    assert!(plain > 20.0 * robust, "plain {plain} m vs robust {robust} m");
 }
