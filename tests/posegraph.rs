@@ -579,5 +579,8 @@ fn robust_kernels_reject_outlier_loop_closures() {
     let _ = &mut rng;
     eprintln!("position RMSE: robust {robust:.4} m, no kernel {plain:.4} m");
     assert!(robust < 0.1, "robust RMSE {robust} m");
-    assert!(plain > 20.0 * robust, "plain {plain} m vs robust {robust} m");
+    assert!(
+        plain > 20.0 * robust,
+        "plain {plain} m vs robust {robust} m"
+    );
 }

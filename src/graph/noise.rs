@@ -103,6 +103,15 @@ impl NoiseModel {
         })
     }
 
+    /// From a square-root information matrix R (whitened residual R·r). Any square
+    /// R is accepted; it is stored as the upper-triangular factor of its QR
+    /// decomposition, which has the same RᵀR.
+    pub fn from_sqrt_information(r: &DMatrix<f64>) -> Result<Self, NoiseError> {
+        check_square_finite(r)?;
+        let upper = r.clone().qr().r();
+        Ok(NoiseModel::SqrtInformation { r: upper })
+    }
+
     /// From a positive-definite information matrix Λ = Σ⁻¹: R is its Cholesky factor.
     pub fn from_information(info: &DMatrix<f64>) -> Result<Self, NoiseError> {
         check_square_finite(info)?;
@@ -205,5 +214,52 @@ impl NoiseModel {
             }
             NoiseModel::SqrtInformation { r } => r.transpose() * r,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_constructor_whitens_to_the_same_information() {
+        let a = DMatrix::from_row_slice(3, 3, &[2.0, 0.3, -0.1, 0.5, 1.5, 0.2, -0.4, 0.1, 3.0]);
+        let info = a.transpose() * &a;
+        let models = [
+            NoiseModel::from_sqrt_information(&a).unwrap(),
+            NoiseModel::from_information(&info).unwrap(),
+            NoiseModel::from_information_like_gtsam(&info).unwrap().0,
+        ];
+        let r = DVector::from_column_slice(&[0.3, -1.2, 0.7]);
+        let expected = (r.transpose() * &info * &r)[(0, 0)];
+        for m in &models {
+            assert!((m.information() - &info).amax() < 1e-12);
+            let mut w = r.clone();
+            m.whiten_in_place(&mut w);
+            assert!((w.norm_squared() - expected).abs() < 1e-12);
+        }
+        let d = NoiseModel::diagonal(&[0.5, 2.0]).unwrap();
+        assert!(
+            (d.information() - DMatrix::from_diagonal(&DVector::from_column_slice(&[4.0, 0.25])))
+                .amax()
+                < 1e-15
+        );
+        assert!(NoiseModel::isotropic(3, 0.0).is_err());
+        assert!(NoiseModel::from_information(&DMatrix::from_diagonal(
+            &DVector::from_column_slice(&[1.0, -1.0])
+        ))
+        .is_err());
+        // GTSAM's reading of a diagonal information matrix: σ = 1/√Λ.
+        let (g, definite) = NoiseModel::from_information_like_gtsam(&DMatrix::from_diagonal(
+            &DVector::from_column_slice(&[4.0, 9.0]),
+        ))
+        .unwrap();
+        assert!(definite);
+        assert_eq!(
+            g,
+            NoiseModel::Diagonal {
+                inv_sigmas: DVector::from_column_slice(&[2.0, 3.0])
+            }
+        );
     }
 }
