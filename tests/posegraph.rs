@@ -584,3 +584,28 @@ fn robust_kernels_reject_outlier_loop_closures() {
         "plain {plain} m vs robust {robust} m"
     );
 }
+
+#[test]
+fn a_disconnected_pose_graph_is_named_by_both_starts() {
+    let text = "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nVERTEX_SE2 2 5 0 0\nVERTEX_SE2 3 6 0 0\n\
+                EDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\nEDGE_SE2 2 3 1 0 0 1 0 0 1 0 1\n";
+    let problem = G2oProblem::parse(Path::new("two_parts.g2o"), text).unwrap();
+    let err = chordal_initialization(&problem, &problem.file_values()).unwrap_err();
+    assert!(
+        matches!(err, SolverError::Disconnected { count: 2, .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("x2"), "{err}");
+    let fixed: BTreeSet<_> = problem.gauge_keys().into_iter().collect();
+    let err = optimize(
+        &problem.graph().unwrap(),
+        &problem.file_values(),
+        &fixed,
+        &SolverOptions::default(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(err, SolverError::FreeGauge { size: 2, .. }),
+        "{err}"
+    );
+}

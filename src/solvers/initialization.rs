@@ -107,6 +107,42 @@ fn solve_linear(
         .collect())
 }
 
+/// Every vertex must be reachable from a gauge vertex through the edges.
+fn check_connected(
+    ids: &[u64],
+    node_of: &BTreeMap<u64, usize>,
+    gauge: &BTreeSet<usize>,
+    problem: &G2oProblem,
+) -> Result<(), SolverError> {
+    let mut neighbours = vec![Vec::new(); ids.len()];
+    for e in &problem.edges {
+        let (i, j) = (node_of[&e.from], node_of[&e.to]);
+        neighbours[i].push(j);
+        neighbours[j].push(i);
+    }
+    let mut seen = vec![false; ids.len()];
+    let mut stack: Vec<usize> = gauge.iter().copied().collect();
+    for &g in gauge {
+        seen[g] = true;
+    }
+    while let Some(i) = stack.pop() {
+        for &j in &neighbours[i] {
+            if !seen[j] {
+                seen[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    let unreached: Vec<usize> = (0..ids.len()).filter(|&i| !seen[i]).collect();
+    match unreached.first() {
+        Some(&first) => Err(SolverError::Disconnected {
+            key: vertex_key(ids[first]),
+            count: unreached.len(),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Chordal rotations, then translations, for a g2o problem. Gauge vertices (FIX'ed,
 /// else the first) keep their initial poses.
 pub fn chordal_initialization(
@@ -126,6 +162,7 @@ pub fn chordal_initialization(
             .copied()
             .ok_or(SolverError::MissingValue(vertex_key(ids[node])))
     };
+    check_connected(&ids, &node_of, &gauge, problem)?;
     let mut out = Values::new();
     match problem.dimension {
         Dimension::Three => {

@@ -39,6 +39,8 @@ pub enum SolverError {
         "free gauge: the {size} variables connected to {key} see only relative factors; add a prior or fix one of them"
     )]
     FreeGauge { key: Key, size: usize },
+    #[error("the pose graph is not connected: {count} vertices (the first is {key}) cannot be reached from the fixed ones")]
+    Disconnected { key: Key, count: usize },
     #[error("the linear system is not positive definite at {key} (component {component}; factors on it: {kinds})")]
     NotPositiveDefinite {
         key: Key,

@@ -20,10 +20,10 @@ use crate::graph::{FactorGraph, FactorKind, Key, NoiseModel, Value, Values, SE2,
 /// What went wrong reading or writing a g2o file.
 #[derive(Debug, thiserror::Error)]
 pub enum G2oError {
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{path}:{line}: {message}")]
     Parse {
@@ -158,9 +158,9 @@ impl G2oProblem {
     /// Reads a g2o file.
     pub fn read(path: impl AsRef<Path>) -> Result<Self, G2oError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| G2oError::Io {
+        let text = std::fs::read_to_string(path).map_err(|error| G2oError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         Self::parse(path, &text)
     }
@@ -500,10 +500,10 @@ impl G2oProblem {
     /// Writes the problem with `values` to `path` (atomically).
     pub fn write(&self, path: impl AsRef<Path>, values: &Values) -> Result<(), G2oError> {
         let path = path.as_ref();
-        super::write_atomically(path, self.to_g2o_string(values).as_bytes()).map_err(|source| {
+        super::write_atomically(path, self.to_g2o_string(values).as_bytes()).map_err(|error| {
             G2oError::Io {
                 path: path.to_path_buf(),
-                source,
+                error,
             }
         })
     }
