@@ -12,7 +12,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use nalgebra::{DMatrix, Matrix2, Vector2, Vector3};
+use nalgebra::{Matrix2, Matrix3, SMatrix, Vector2, Vector3};
 
 use super::linear::{BlockPattern, SparseCholesky};
 use super::SolverError;
@@ -20,24 +20,22 @@ use crate::graph::io::g2o::{vertex_key, Dimension, G2oProblem};
 use crate::graph::{Value, Values, SE2, SE3, SO3};
 
 /// One edge of a linear least-squares graph: e = Aᵢ·xᵢ + Aⱼ·xⱼ + c with weight W,
-/// where every x is a d × ncols block.
-struct LinearEdge {
+/// where every x is a D × C block (C right-hand sides).
+struct LinearEdge<const D: usize, const C: usize> {
     i: usize,
     j: usize,
-    a_i: DMatrix<f64>,
-    a_j: DMatrix<f64>,
-    c: DMatrix<f64>,
-    w: DMatrix<f64>,
+    a_i: SMatrix<f64, D, D>,
+    a_j: SMatrix<f64, D, D>,
+    c: SMatrix<f64, D, C>,
+    w: SMatrix<f64, D, D>,
 }
 
 /// Solves min Σ ‖e‖²_W over the nodes that are not in `known`.
-fn solve_linear(
+fn solve_linear<const D: usize, const C: usize>(
     nodes: usize,
-    d: usize,
-    ncols: usize,
-    known: &BTreeMap<usize, DMatrix<f64>>,
-    edges: &[LinearEdge],
-) -> Result<Vec<DMatrix<f64>>, SolverError> {
+    known: &BTreeMap<usize, SMatrix<f64, D, C>>,
+    edges: &[LinearEdge<D, C>],
+) -> Result<Vec<SMatrix<f64, D, C>>, SolverError> {
     let mut unknown_of = vec![usize::MAX; nodes];
     let mut count = 0;
     for (node, slot) in unknown_of.iter_mut().enumerate() {
@@ -51,28 +49,28 @@ fn solve_linear(
         .filter(|e| unknown_of[e.i] != usize::MAX && unknown_of[e.j] != usize::MAX)
         .map(|e| (unknown_of[e.i], unknown_of[e.j]))
         .collect();
-    let pattern = BlockPattern::new(vec![d; count], pairs);
+    let pattern = BlockPattern::new(vec![D; count], pairs);
     let n = pattern.size();
     let mut h = vec![0.0; pattern.nnz()];
-    let mut b = vec![0.0; n * ncols];
+    let mut b = vec![0.0; n * C];
     for e in edges {
-        let mut c = e.c.clone();
+        let mut c = e.c;
         for (node, a) in [(e.i, &e.a_i), (e.j, &e.a_j)] {
             if let Some(x) = known.get(&node) {
                 c += a * x;
             }
         }
-        let wc = &e.w * &c;
+        let wc = e.w * c;
         let terms = [(e.i, &e.a_i), (e.j, &e.a_j)];
         for &(p, ap) in &terms {
             let up = unknown_of[p];
             if up == usize::MAX {
                 continue;
             }
-            let rhs = -(ap.transpose() * &wc);
+            let rhs = -(ap.transpose() * wc);
             let off = pattern.offsets()[up];
-            for col in 0..ncols {
-                for r in 0..d {
+            for col in 0..C {
+                for r in 0..D {
                     b[col * n + off + r] += rhs[(r, col)];
                 }
             }
@@ -81,28 +79,23 @@ fn solve_linear(
                 if uq == usize::MAX || uq < up {
                     continue;
                 }
-                let block = ap.transpose() * &e.w * aq;
+                let block = ap.transpose() * e.w * aq;
                 if let Some(slot) = pattern.slot(up, uq) {
-                    pattern.add_block(&mut h, slot, block.as_slice(), d, 0, 0);
+                    pattern.add_block(&mut h, slot, block.as_slice(), D, 0, 0);
                 }
             }
         }
     }
     let mut chol =
         SparseCholesky::new(&pattern, 1).map_err(|e| SolverError::Internal(e.to_string()))?;
-    chol.factorize(&h).map_err(|e| {
-        SolverError::Internal(format!(
-            "initialization system is singular ({e}); is the pose graph connected?"
-        ))
-    })?;
-    chol.solve_in_place(&mut b, ncols)
+    chol.factorize(&h)
+        .map_err(|e| SolverError::Internal(format!("initialization system is singular ({e})")))?;
+    chol.solve_in_place(&mut b, C)
         .map_err(|e| SolverError::Internal(e.to_string()))?;
     Ok((0..nodes)
         .map(|node| match known.get(&node) {
-            Some(x) => x.clone(),
-            None => DMatrix::from_fn(d, ncols, |r, col| {
-                b[col * n + pattern.offsets()[unknown_of[node]] + r]
-            }),
+            Some(x) => *x,
+            None => SMatrix::from_fn(|r, col| b[col * n + pattern.offsets()[unknown_of[node]] + r]),
         })
         .collect())
 }
@@ -175,10 +168,7 @@ pub fn chordal_initialization(
                     ));
                 };
                 // Unknown block: the rows of R as columns, so x = Rᵀ.
-                known.insert(
-                    g,
-                    DMatrix::from_column_slice(3, 3, p.rotation.matrix().transpose().as_slice()),
-                );
+                known.insert(g, p.rotation.matrix().transpose());
                 anchors.insert(g, p);
             }
             let mut edges = Vec::with_capacity(problem.edges.len());
@@ -186,61 +176,50 @@ pub fn chordal_initialization(
             for e in &problem.edges {
                 let Value::SE3(z) = e.measured else { continue };
                 let (i, j) = (node_of[&e.from], node_of[&e.to]);
-                let rt =
-                    DMatrix::from_column_slice(3, 3, z.rotation.matrix().transpose().as_slice());
                 edges.push(LinearEdge {
                     i,
                     j,
-                    a_i: -rt,
-                    a_j: DMatrix::identity(3, 3),
-                    c: DMatrix::zeros(3, 3),
-                    w: DMatrix::identity(3, 3),
+                    a_i: -z.rotation.matrix().transpose(),
+                    a_j: Matrix3::identity(),
+                    c: Matrix3::zeros(),
+                    w: Matrix3::identity(),
                 });
-                measured.push((i, j, z, e.information.view((3, 3), (3, 3)).into_owned()));
+                let info_translation: Matrix3<f64> =
+                    e.information.fixed_view::<3, 3>(3, 3).into_owned();
+                measured.push((i, j, z, info_translation));
             }
-            let x = solve_linear(ids.len(), 3, 3, &known, &edges)?;
+            let x = solve_linear(ids.len(), &known, &edges)?;
             let rotations: Vec<SO3> = x
                 .iter()
                 .enumerate()
                 .map(|(node, xt)| match anchors.get(&node) {
                     Some(p) => p.rotation,
-                    None => SO3::project(&nalgebra::Matrix3::from_column_slice(
-                        xt.transpose().as_slice(),
-                    )),
+                    None => SO3::project(&xt.transpose()),
                 })
                 .collect();
-            let mut known_t = BTreeMap::new();
-            for (g, p) in &anchors {
-                known_t.insert(
-                    *g,
-                    DMatrix::from_column_slice(3, 1, p.translation.as_slice()),
-                );
-            }
-            let t_edges: Vec<LinearEdge> = measured
+            let known_t: BTreeMap<usize, Vector3<f64>> =
+                anchors.iter().map(|(g, p)| (*g, p.translation)).collect();
+            let t_edges: Vec<LinearEdge<3, 1>> = measured
                 .iter()
                 .map(|(i, j, z, info)| {
-                    let ri = DMatrix::from_column_slice(3, 3, rotations[*i].matrix().as_slice());
-                    let rz = DMatrix::from_column_slice(3, 3, z.rotation.matrix().as_slice());
-                    let frame = &ri * &rz;
-                    let w = &frame * info * frame.transpose();
-                    let c = -(&ri * DMatrix::from_column_slice(3, 1, z.translation.as_slice()));
+                    let ri = rotations[*i].matrix();
+                    let frame = ri * z.rotation.matrix();
                     LinearEdge {
                         i: *i,
                         j: *j,
-                        a_i: -DMatrix::identity(3, 3),
-                        a_j: DMatrix::identity(3, 3),
-                        c,
-                        w,
+                        a_i: -Matrix3::identity(),
+                        a_j: Matrix3::identity(),
+                        c: -(ri * z.translation),
+                        w: frame * info * frame.transpose(),
                     }
                 })
                 .collect();
-            let t = solve_linear(ids.len(), 3, 1, &known_t, &t_edges)?;
+            let t = solve_linear(ids.len(), &known_t, &t_edges)?;
             for (node, id) in ids.iter().enumerate() {
-                let pose = SE3::new(
-                    rotations[node],
-                    Vector3::new(t[node][0], t[node][1], t[node][2]),
+                out.insert_value(
+                    vertex_key(*id),
+                    Value::SE3(SE3::new(rotations[node], t[node])),
                 );
-                out.insert_value(vertex_key(*id), Value::SE3(pose));
             }
         }
         Dimension::Two => {
@@ -252,10 +231,7 @@ pub fn chordal_initialization(
                         "2-D problem with a non-SE2 vertex".into(),
                     ));
                 };
-                known.insert(
-                    g,
-                    DMatrix::from_column_slice(2, 1, &[p.theta().cos(), p.theta().sin()]),
-                );
+                known.insert(g, Vector2::new(p.theta().cos(), p.theta().sin()));
                 anchors.insert(g, p);
             }
             let mut edges = Vec::with_capacity(problem.edges.len());
@@ -263,18 +239,19 @@ pub fn chordal_initialization(
             for e in &problem.edges {
                 let Value::SE2(z) = e.measured else { continue };
                 let (i, j) = (node_of[&e.from], node_of[&e.to]);
-                let rot = z.rotation_matrix();
                 edges.push(LinearEdge {
                     i,
                     j,
-                    a_i: -DMatrix::from_column_slice(2, 2, rot.as_slice()),
-                    a_j: DMatrix::identity(2, 2),
-                    c: DMatrix::zeros(2, 1),
-                    w: DMatrix::identity(2, 2),
+                    a_i: -z.rotation_matrix(),
+                    a_j: Matrix2::identity(),
+                    c: Vector2::zeros(),
+                    w: Matrix2::identity(),
                 });
-                measured.push((i, j, z, e.information.view((0, 0), (2, 2)).into_owned()));
+                let info_translation: Matrix2<f64> =
+                    e.information.fixed_view::<2, 2>(0, 0).into_owned();
+                measured.push((i, j, z, info_translation));
             }
-            let x = solve_linear(ids.len(), 2, 1, &known, &edges)?;
+            let x = solve_linear(ids.len(), &known, &edges)?;
             let thetas: Vec<f64> = x
                 .iter()
                 .enumerate()
@@ -283,39 +260,30 @@ pub fn chordal_initialization(
                     None => cs[1].atan2(cs[0]),
                 })
                 .collect();
-            let mut known_t = BTreeMap::new();
-            for (g, p) in &anchors {
-                known_t.insert(
-                    *g,
-                    DMatrix::from_column_slice(2, 1, p.translation.as_slice()),
-                );
-            }
-            let t_edges: Vec<LinearEdge> = measured
+            let known_t: BTreeMap<usize, Vector2<f64>> =
+                anchors.iter().map(|(g, p)| (*g, p.translation)).collect();
+            let t_edges: Vec<LinearEdge<2, 1>> = measured
                 .iter()
                 .map(|(i, j, z, info)| {
                     let (s, c) = (thetas[*i] + z.theta()).sin_cos();
-                    let frame =
-                        DMatrix::from_column_slice(2, 2, Matrix2::new(c, -s, s, c).as_slice());
+                    let frame = Matrix2::new(c, -s, s, c);
                     let (si, ci) = thetas[*i].sin_cos();
                     let ri = Matrix2::new(ci, -si, si, ci);
-                    let w = &frame * info * frame.transpose();
-                    let rt: Vector2<f64> = ri * z.translation;
-                    let c = DMatrix::from_column_slice(2, 1, (-rt).as_slice());
                     LinearEdge {
                         i: *i,
                         j: *j,
-                        a_i: -DMatrix::identity(2, 2),
-                        a_j: DMatrix::identity(2, 2),
-                        c,
-                        w,
+                        a_i: -Matrix2::identity(),
+                        a_j: Matrix2::identity(),
+                        c: -(ri * z.translation),
+                        w: frame * info * frame.transpose(),
                     }
                 })
                 .collect();
-            let t = solve_linear(ids.len(), 2, 1, &known_t, &t_edges)?;
+            let t = solve_linear(ids.len(), &known_t, &t_edges)?;
             for (node, id) in ids.iter().enumerate() {
                 out.insert_value(
                     vertex_key(*id),
-                    Value::SE2(SE2::new(t[node][0], t[node][1], thetas[node])),
+                    Value::SE2(SE2::new(t[node].x, t[node].y, thetas[node])),
                 );
             }
         }
