@@ -164,7 +164,19 @@ pub fn optimize(
                 }
                 raise(&mut lambda, &mut nu, options.lambda_schedule);
                 if lambda > options.max_lambda {
-                    break 'outer Termination::NoDecrease;
+                    // Not even heavy damping makes the system definite: name where.
+                    let SolverError::NotPositiveDefinite {
+                        key,
+                        component,
+                        kinds,
+                    } = pivot_error(graph, &ne, e)
+                    else {
+                        break 'outer Termination::NoDecrease;
+                    };
+                    break 'outer Termination::NumericalFailure {
+                        key: key.to_string(),
+                        detail: format!("not positive definite even with λ = {lambda:e} (component {component}; factors: {kinds})"),
+                    };
                 }
                 continue;
             }
