@@ -10,6 +10,17 @@ use super::normal_equations::NormalEquations;
 use super::SolverError;
 use crate::graph::{FactorGraph, Key, Values};
 
+/// The kinds of the factors on `key`, sorted and comma-separated, for messages.
+pub(crate) fn kinds_on(graph: &FactorGraph, key: Key) -> String {
+    let kinds: BTreeSet<&str> = graph
+        .entries()
+        .iter()
+        .filter(|e| e.factor.keys().contains(&key))
+        .map(|e| e.kind.name())
+        .collect();
+    kinds.into_iter().collect::<Vec<_>>().join(", ")
+}
+
 /// Structural checks on the graph and the initial values.
 pub fn check_structure(
     graph: &FactorGraph,
@@ -121,12 +132,6 @@ pub fn check_rank(graph: &FactorGraph, ne: &NormalEquations) -> Result<(), Solve
         let max = eig.eigenvalues.amax();
         let min = eig.eigenvalues.min();
         if !(max > 0.0) || min <= 1e-14 * max {
-            let kinds: BTreeSet<&str> = graph
-                .entries()
-                .iter()
-                .filter(|e| e.factor.keys().contains(key))
-                .map(|e| e.kind.name())
-                .collect();
             let deficient = eig
                 .eigenvalues
                 .iter()
@@ -136,7 +141,7 @@ pub fn check_rank(graph: &FactorGraph, ne: &NormalEquations) -> Result<(), Solve
                 key: *key,
                 detail: format!(
                     "{deficient} of its {d} directions change no residual (factors on it: {})",
-                    kinds.into_iter().collect::<Vec<_>>().join(", ")
+                    kinds_on(graph, *key)
                 ),
             });
         }

@@ -3,10 +3,10 @@
 //! LM solves (JᵀJ + λ·D)·δ = −Jᵀr, D = I (Levenberg, GTSAM's default) or
 //! D = diag(JᵀJ) clamped (Marquardt, Ceres' default), and judges each step by the
 //! gain ratio ϱ of the true robust cost decrease to the decrease the linear model
-//! predicts: a step is taken when ϱ > 0. λ then follows either Nielsen's rule
+//! predicts: a step is taken when ϱ > 0. λ then follows Nielsen's rule by default
 //! (Madsen, Nielsen, Tingleff, "Methods for non-linear least squares problems",
 //! 2004, §3.2: λ·max(1/3, 1 − (2ϱ − 1)³) on success, λ·ν with ν doubling on failure)
-//! (the default) or GTSAM's fixed factor (÷10 on success, ×10 on failure); see
+//! or GTSAM's fixed factor (÷10 on success, ×10 on failure); see
 //! [`super::options::LambdaSchedule`] for the measurements behind the default.
 
 use std::collections::BTreeSet;
@@ -38,16 +38,6 @@ struct Kept {
 const MIN_DIAGONAL: f64 = 1e-6;
 const MAX_DIAGONAL: f64 = 1e32;
 
-fn kinds_on(graph: &FactorGraph, key: Key) -> String {
-    let kinds: BTreeSet<&str> = graph
-        .entries()
-        .iter()
-        .filter(|e| e.factor.keys().contains(&key))
-        .map(|e| e.kind.name())
-        .collect();
-    kinds.into_iter().collect::<Vec<_>>().join(", ")
-}
-
 fn pivot_error(graph: &FactorGraph, ne: &NormalEquations, err: CholeskyError) -> SolverError {
     match err {
         CholeskyError::NotPositiveDefinite { scalar } => {
@@ -55,7 +45,7 @@ fn pivot_error(graph: &FactorGraph, ne: &NormalEquations, err: CholeskyError) ->
             SolverError::NotPositiveDefinite {
                 key,
                 component,
-                kinds: kinds_on(graph, key),
+                kinds: diagnostics::kinds_on(graph, key),
             }
         }
         CholeskyError::Internal(s) => SolverError::Internal(s),
