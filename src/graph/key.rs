@@ -14,6 +14,8 @@ pub struct Key(pub u64);
 
 const INDEX_BITS: u32 = 56;
 const INDEX_MASK: u64 = (1 << INDEX_BITS) - 1;
+/// The largest index a key can hold (2^56 − 1); larger ones would alias.
+pub const MAX_INDEX: u64 = INDEX_MASK;
 
 impl Key {
     /// Key for `letter` (an ASCII letter) and `index` (< 2^56).

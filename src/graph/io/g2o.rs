@@ -98,12 +98,18 @@ impl Line<'_> {
         Ok(())
     }
     fn id(&self, i: usize) -> Result<u64, G2oError> {
-        self.tokens[i].parse::<u64>().map_err(|_| {
-            self.err(format!(
+        match self.tokens[i].parse::<u64>() {
+            Ok(id) if id <= crate::graph::key::MAX_INDEX => Ok(id),
+            Ok(id) => Err(self.err(format!(
+                "field {i} of {}: vertex id {id} is above the largest supported, {}",
+                self.tokens[0],
+                crate::graph::key::MAX_INDEX
+            ))),
+            Err(_) => Err(self.err(format!(
                 "field {i} of {}: expected a vertex id, found '{}'",
                 self.tokens[0], self.tokens[i]
-            ))
-        })
+            ))),
+        }
     }
     fn float(&self, i: usize) -> Result<f64, G2oError> {
         let v = self.tokens[i].parse::<f64>().map_err(|_| {
@@ -544,6 +550,14 @@ mod tests {
             .to_string();
         assert!(
             err.contains("test.g2o:2") && err.contains("vertex 7"),
+            "{err}"
+        );
+
+        let err = parse("VERTEX_SE2 72057594037927936 0 0 0\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("test.g2o:1") && err.contains("largest supported"),
             "{err}"
         );
 
