@@ -329,9 +329,9 @@ fn non_finite_values_and_missing_values_are_named() {
         err.to_string().contains("x1") && err.to_string().contains("non-finite"),
         "{err}"
     );
-    let (graph, mut values) = two_pose_chain();
-    let _ = values;
-    values = Values::new();
+    // A value missing for a key a factor uses.
+    let (graph, _) = two_pose_chain();
+    let mut values = Values::new();
     values.insert(X(0), SE3::identity());
     let err = optimize(&graph, &values, &fixed, &SolverOptions::default()).unwrap_err();
     assert!(err.to_string().contains("x1"), "{err}");
@@ -357,8 +357,6 @@ fn gauss_newton_and_lm_agree_on_a_2d_graph() {
     .unwrap();
     let (a, b) = (lm.report.final_cost, gn.report.final_cost);
     assert!((a - b).abs() < 1e-6 * a, "LM {a} GN {b}");
-    let _ = x2(0);
-    let _ = BetweenSE2::new(x2(0), x2(1), SE2::identity());
 }
 
 // ---- the command line ----
@@ -498,7 +496,6 @@ fn gtsam_scores_the_written_results_at_the_reported_cost() {
 /// Cauchy kernel the estimate stays near the ground truth; without one it does not.
 #[test]
 fn robust_kernels_reject_outlier_loop_closures() {
-    let mut rng = ChaCha8Rng::seed_from_u64(9);
     let n = 120u64;
     // Ground truth: a lawnmower path of rows 1 m apart.
     let truth: Vec<SE2> = (0..n)
@@ -576,7 +573,6 @@ fn robust_kernels_reject_outlier_loop_closures() {
         &mut ChaCha8Rng::seed_from_u64(4),
     );
     let plain = solve(None, &mut ChaCha8Rng::seed_from_u64(4));
-    let _ = &mut rng;
     eprintln!("position RMSE: robust {robust:.4} m, no kernel {plain:.4} m");
     assert!(robust < 0.1, "robust RMSE {robust} m");
     assert!(
