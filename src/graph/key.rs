@@ -43,6 +43,18 @@ impl fmt::Debug for Key {
 }
 
 /// A key that also names the type of the variable it refers to.
+///
+/// ```
+/// use rowslam::graph::key::{S, X};
+/// use rowslam::graph::{Point3, Values, SE3};
+///
+/// let mut values = Values::new();
+/// values.insert(X(12), SE3::identity());
+/// values.insert(S(305), Point3::new(1.0, 0.38, 0.0));
+/// assert_eq!(X(12).to_string(), "x12");
+/// assert!(values.get(S(305)).is_some());
+/// // values.insert(S(1), SE3::identity()); // does not compile: s keys hold points
+/// ```
 pub struct TypedKey<V> {
     key: Key,
     _type: PhantomData<fn() -> V>,

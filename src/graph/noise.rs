@@ -65,6 +65,16 @@ fn upper_multiply_fixed<const N: usize>(rs: &[f64], v: &mut [f64]) {
 }
 
 /// A Gaussian noise model, stored by its square-root information.
+///
+/// ```
+/// use nalgebra::DVector;
+/// use rowslam::graph::NoiseModel;
+///
+/// let noise = NoiseModel::diagonal(&[0.02, 0.02, 0.01]).unwrap(); // σ in m, m, rad
+/// let mut r = DVector::from_column_slice(&[0.02, 0.0, 0.01]);
+/// noise.whiten_in_place(&mut r);
+/// assert!((r.norm_squared() - 2.0).abs() < 1e-12); // two 1-σ errors
+/// ```
 #[derive(Clone, Debug, PartialEq)]
 pub enum NoiseModel {
     /// The same σ on every component.

@@ -14,6 +14,16 @@ use nalgebra::{Vector2, Vector3};
 use super::Unit3;
 
 /// An oriented plane with an anchor point.
+///
+/// ```
+/// use nalgebra::Vector3;
+/// use rowslam::graph::{Plane3, Unit3};
+///
+/// // A corn plane y = 0.38 seen 500 m along the row.
+/// let normal = Unit3::new(Vector3::y()).unwrap();
+/// let plane = Plane3::through_point(normal, Vector3::new(500.0, 0.38, 0.0));
+/// assert!((plane.distance(&Vector3::new(501.0, 0.40, 0.2)) - 0.02).abs() < 1e-12);
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Plane3 {
     normal: Unit3,

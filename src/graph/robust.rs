@@ -8,6 +8,14 @@
 use std::fmt;
 
 /// A robust loss on the whitened error norm, with its tuning constant.
+///
+/// ```
+/// use rowslam::graph::RobustKernel;
+///
+/// let huber = RobustKernel::parse("huber:1.345").unwrap();
+/// assert_eq!(huber.loss(1.0), 0.5); // quadratic inside k
+/// assert!((huber.weight(10.0) - 0.1345).abs() < 1e-12); // down-weighted outside
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RobustKernel {
     /// Quadratic inside k, linear outside.

@@ -52,6 +52,15 @@ pub enum LambdaSchedule {
 
 /// Settings of [`super::optimize`]. The stopping defaults equal the GTSAM runner's
 /// (../shared/bench/gtsam_g2o.py): relative and absolute decrease 1e-6, 100 iterations.
+///
+/// ```
+/// use rowslam::solvers::{LambdaSchedule, Method, SolverOptions};
+///
+/// let gtsam_like = SolverOptions { lambda_schedule: LambdaSchedule::Fixed(10.0), initial_lambda: 1e-5, ..Default::default() };
+/// assert!(gtsam_like.validate().is_ok());
+/// let bad = SolverOptions { method: Method::GaussNewton, threads: 0, ..Default::default() };
+/// assert!(bad.validate().unwrap_err().contains("threads"));
+/// ```
 #[derive(Clone, Debug)]
 pub struct SolverOptions {
     pub method: Method,

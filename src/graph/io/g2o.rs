@@ -56,6 +56,17 @@ pub struct G2oEdge {
 }
 
 /// A g2o file as read.
+///
+/// ```
+/// use rowslam::graph::io::g2o::G2oProblem;
+///
+/// let text = "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1.1 0 0\nEDGE_SE2 0 1 1 0 0 100 0 0 100 0 400\n";
+/// let problem = G2oProblem::parse("example.g2o".as_ref(), text).unwrap();
+/// let cost = problem.graph().unwrap().cost(&problem.file_values()).unwrap();
+/// assert!((cost - 0.5 * 100.0 * 0.1 * 0.1).abs() < 1e-12);
+/// let bad = G2oProblem::parse("bad.g2o".as_ref(), "EDGE_SE2 0 1 1 0\n").unwrap_err();
+/// assert!(bad.to_string().starts_with("bad.g2o:1:"));
+/// ```
 #[derive(Clone, Debug)]
 pub struct G2oProblem {
     pub path: PathBuf,

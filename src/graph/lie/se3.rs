@@ -9,6 +9,18 @@ use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use super::so3::{hat, SO3};
 
 /// A rigid motion in 3-D.
+///
+/// ```
+/// use nalgebra::{Vector3, Vector6};
+/// use rowslam::graph::{SE3, SO3};
+///
+/// let world_from_body = SE3::new(SO3::exp(&Vector3::new(0.0, 0.0, 0.3)), Vector3::new(500.0, 0.4, 0.0));
+/// let xi = world_from_body.log();
+/// assert!((SE3::exp(&xi).translation - world_from_body.translation).norm() < 1e-9);
+/// // Right perturbation: x ⊕ δ = x·Exp(δ).
+/// let nudged = world_from_body.compose(&SE3::exp(&Vector6::new(0.0, 0.0, 0.0, 0.1, 0.0, 0.0)));
+/// assert!((world_from_body.between(&nudged).log()[3] - 0.1).abs() < 1e-12);
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SE3 {
     pub rotation: SO3,
