@@ -260,6 +260,18 @@ fn two_pose_chain() -> (FactorGraph, Values) {
     (graph, values)
 }
 
+/// The chain with a prior on x0.
+fn anchored_chain() -> (FactorGraph, Values) {
+    let (mut graph, values) = two_pose_chain();
+    graph.add(
+        PriorSE3::new(X(0), SE3::identity()),
+        NoiseModel::unit(6),
+        None,
+        FactorKind::PosePrior,
+    );
+    (graph, values)
+}
+
 #[test]
 fn a_free_gauge_is_named_before_factorizing() {
     let (graph, values) = two_pose_chain();
@@ -276,13 +288,7 @@ fn a_free_gauge_is_named_before_factorizing() {
 
 #[test]
 fn unconstrained_variables_are_named() {
-    let (mut graph, mut values) = two_pose_chain();
-    graph.add(
-        PriorSE3::new(X(0), SE3::identity()),
-        NoiseModel::unit(6),
-        None,
-        FactorKind::PosePrior,
-    );
+    let (graph, mut values) = anchored_chain();
     values.insert(X(7), SE3::identity());
     let err = optimize(&graph, &values, &BTreeSet::new(), &SolverOptions::default()).unwrap_err();
     assert!(
@@ -291,13 +297,7 @@ fn unconstrained_variables_are_named() {
     );
 
     // A pose whose only factor has no information on its yaw: rank-deficient.
-    let (mut graph, mut values) = two_pose_chain();
-    graph.add(
-        PriorSE3::new(X(0), SE3::identity()),
-        NoiseModel::unit(6),
-        None,
-        FactorKind::PosePrior,
-    );
+    let (mut graph, mut values) = anchored_chain();
     let mut info = DMatrix::identity(6, 6);
     info[(2, 2)] = 0.0;
     let (blind, _) = NoiseModel::from_information_like_gtsam(&info).unwrap();

@@ -545,35 +545,37 @@ mod tests {
 
     #[test]
     fn malformed_lines_name_file_line_and_expectation() {
-        let text = "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 0\n";
-        let err = parse(text).unwrap_err().to_string();
-        assert!(err.contains("test.g2o:3"), "{err}");
-        assert!(err.contains("expects 11 fields"), "{err}");
-
-        let err = parse("VERTEX_SE2 0 0 zero 0\n").unwrap_err().to_string();
-        assert!(
-            err.contains("test.g2o:1") && err.contains("expected a number, found 'zero'"),
-            "{err}"
-        );
-
-        let err = parse("VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 7 1 0 0 1 0 0 1 0 1\n")
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("test.g2o:2") && err.contains("vertex 7"),
-            "{err}"
-        );
-
-        let err = parse("VERTEX_SE2 72057594037927936 0 0 0\n")
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("test.g2o:1") && err.contains("largest supported"),
-            "{err}"
-        );
-
-        let err = parse("VERTEX_XY 0 0 0\n").unwrap_err().to_string();
-        assert!(err.contains("unknown record 'VERTEX_XY'"), "{err}");
+        let cases = [
+            (
+                "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 0\n",
+                "test.g2o:3",
+                "expects 11 fields",
+            ),
+            (
+                "VERTEX_SE2 0 0 zero 0\n",
+                "test.g2o:1",
+                "expected a number, found 'zero'",
+            ),
+            (
+                "VERTEX_SE2 0 0 0 0\nEDGE_SE2 0 7 1 0 0 1 0 0 1 0 1\n",
+                "test.g2o:2",
+                "vertex 7",
+            ),
+            (
+                "VERTEX_SE2 72057594037927936 0 0 0\n",
+                "test.g2o:1",
+                "largest supported",
+            ),
+            (
+                "VERTEX_XY 0 0 0\n",
+                "test.g2o:1",
+                "unknown record 'VERTEX_XY'",
+            ),
+        ];
+        for (text, place, what) in cases {
+            let err = parse(text).unwrap_err().to_string();
+            assert!(err.contains(place) && err.contains(what), "{err}");
+        }
     }
 
     #[test]
