@@ -19,7 +19,9 @@
 //! assert!((solution.values.get(x2(1)).unwrap().translation.x - 1.0).abs() < 1e-6);
 //! ```
 
+pub mod frontend;
 pub mod graph;
+pub mod sim;
 pub mod solvers;
 
 pub mod cli;

@@ -1,6 +1,9 @@
 //! File formats: g2o pose graphs.
 
 pub mod g2o;
+pub mod pose_record;
+
+pub use pose_record::PoseRecord;
 
 use std::io::Write;
 use std::path::Path;
