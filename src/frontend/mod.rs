@@ -1,10 +1,10 @@
 //! The frontend: from sensor measurements to a graph file.
 //!
-//! - [`camera`]: pinhole cameras on the body.
+//! - [`camera`]: pinhole cameras on the body (defined in [`crate::graph::camera`]).
 //! - [`observations`]: the measurements of one field run, as plain values.
 
-pub mod camera;
+pub use crate::graph::camera;
 pub mod observations;
 
-pub use camera::{Camera, Intrinsics};
+pub use crate::graph::camera::{Camera, Intrinsics};
 pub use observations::Measurements;

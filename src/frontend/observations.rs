@@ -8,7 +8,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::camera::Camera;
+use crate::graph::Camera;
 use crate::graph::io::PoseRecord;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

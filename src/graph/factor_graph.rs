@@ -122,6 +122,23 @@ impl FactorGraph {
         self.entries.len() - 1
     }
 
+    /// As [`FactorGraph::add`], for a factor already boxed.
+    pub fn add_boxed(
+        &mut self,
+        factor: Box<dyn Factor>,
+        noise: NoiseModel,
+        kernel: Option<RobustKernel>,
+        kind: FactorKind,
+    ) -> usize {
+        self.entries.push(FactorEntry {
+            factor,
+            noise,
+            kernel,
+            kind,
+        });
+        self.entries.len() - 1
+    }
+
     pub fn entries(&self) -> &[FactorEntry] {
         &self.entries
     }

@@ -28,6 +28,18 @@ impl Key {
     pub const fn index(self) -> u64 {
         self.0 & INDEX_MASK
     }
+
+    /// Parses the printed form (`x12`): one ASCII letter and a decimal index.
+    pub fn parse(text: &str) -> Option<Key> {
+        let mut chars = text.chars();
+        let letter = chars.next().filter(|c| c.is_ascii_alphabetic())?;
+        let digits = chars.as_str();
+        if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+            return None;
+        }
+        let index: u64 = digits.parse().ok().filter(|i| *i <= MAX_INDEX)?;
+        Some(Key::new(letter, index))
+    }
 }
 
 impl fmt::Display for Key {
@@ -64,6 +76,15 @@ impl<V> TypedKey<V> {
     pub const fn new(letter: char, index: u64) -> Self {
         TypedKey {
             key: Key::new(letter, index),
+            _type: PhantomData,
+        }
+    }
+
+    /// Asserts that `key` holds a `V`: for keys read from files, whose types the
+    /// factor checks again when it evaluates.
+    pub const fn from_key(key: Key) -> Self {
+        TypedKey {
+            key,
             _type: PhantomData,
         }
     }
@@ -144,5 +165,9 @@ mod tests {
         assert_eq!(X(12).key().letter(), 'x');
         assert!(Key::new('g', 999) < Key::new('s', 0));
         assert!(X(2).key() < X(10).key());
+        assert_eq!(Key::parse("s305"), Some(S(305).key()));
+        for bad in ["", "s", "305", "s-1", "s1x", "ß3", "s99999999999999999999"] {
+            assert_eq!(Key::parse(bad), None, "{bad}");
+        }
     }
 }

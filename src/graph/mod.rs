@@ -1,6 +1,7 @@
 //! The factor graph: keys, variables, Lie groups, noise models, robust kernels,
 //! factors and their containers, and the file formats. Knows nothing of faer.
 
+pub mod camera;
 pub mod factor;
 pub mod factor_graph;
 pub mod factors;
@@ -18,6 +19,7 @@ pub mod variable;
 #[allow(clippy::expect_used, clippy::panic)]
 pub mod testing;
 
+pub use camera::{Camera, Intrinsics};
 pub use factor::{Factor, FactorError, FactorKind};
 pub use factor_graph::{FactorEntry, FactorGraph, GraphError, Whitened};
 pub use key::{Key, TypedKey};

@@ -42,6 +42,15 @@ impl Plane3 {
         }
     }
 
+    /// The plane whose anchor point lies `anchor_distance` from it along n.
+    pub fn from_anchor(normal: Unit3, anchor: Vector3<f64>, anchor_distance: f64) -> Self {
+        Plane3 {
+            normal,
+            anchor,
+            anchor_distance,
+        }
+    }
+
     /// The plane with normal n through point `on_plane`, anchored there.
     pub fn through_point(normal: Unit3, on_plane: Vector3<f64>) -> Self {
         Plane3 {

@@ -60,6 +60,17 @@ impl RobustKernel {
         Ok(kernel)
     }
 
+    /// The text `parse` reads back: `huber:1.345`.
+    pub fn spec(&self) -> String {
+        let name = match self {
+            RobustKernel::Huber(_) => "huber",
+            RobustKernel::Cauchy(_) => "cauchy",
+            RobustKernel::GemanMcClure(_) => "geman-mcclure",
+            RobustKernel::Tukey(_) => "tukey",
+        };
+        format!("{name}:{}", self.constant())
+    }
+
     pub fn constant(&self) -> f64 {
         match *self {
             RobustKernel::Huber(k)

@@ -1,7 +1,16 @@
 //! The factor kinds. Each struct holds its measurement only.
 
 pub mod between;
+pub mod frames;
+pub mod gnss;
+pub mod plane_observations;
+pub mod plane_relations;
 pub mod prior;
+pub mod stalk_detection;
 
 pub use between::{BetweenFactor, BetweenSE2, BetweenSE3};
+pub use gnss::GnssFactor;
+pub use plane_observations::{CornLineFactor, GroundPlaneFactor, PlaneDistanceFactor};
+pub use plane_relations::{ParallelPlanesFactor, PerpendicularPlanesFactor, PointOnPlaneFactor};
 pub use prior::{PriorFactor, PriorSE2, PriorSE3};
+pub use stalk_detection::{Pinhole, StalkDetectionFactor};

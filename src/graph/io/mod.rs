@@ -1,8 +1,10 @@
 //! File formats: g2o pose graphs.
 
 pub mod g2o;
+pub mod graph_file;
 pub mod pose_record;
 
+pub use graph_file::{FactorRecord, GraphFile, GraphFileError, GraphSelection, Measurement};
 pub use pose_record::PoseRecord;
 
 use std::io::Write;

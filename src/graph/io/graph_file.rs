@@ -1,0 +1,356 @@
+//! The rowslam graph file (`graph.json`): the seam between frontend and backend.
+//!
+//! A versioned JSON document holding the cameras, every variable with its initial
+//! value, and every factor as a typed record: its kind, its keys (as printed,
+//! `x12`), its measurement, its noise (1-σ per residual component, in the units of
+//! the factor's residual) and its robust kernel. Stalk detections keep their frame,
+//! camera and box, so metrics such as the re-projection error can be computed from
+//! the file alone. Records are plain data: ablations filter them, the paper's
+//! initializer reads them, and [`GraphFile::to_graph`] turns them into factors.
+//!
+//! Version history: 1 — first release.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::PoseRecord;
+use crate::graph::factors::{
+    BetweenSE3, CornLineFactor, GnssFactor, GroundPlaneFactor, ParallelPlanesFactor,
+    PerpendicularPlanesFactor, Pinhole, PlaneDistanceFactor, PointOnPlaneFactor, PriorSE3,
+    StalkDetectionFactor,
+};
+use crate::graph::{
+    Camera, Factor, FactorGraph, FactorKind, Key, NoiseModel, Plane3, RobustKernel, TypedKey, Unit3,
+    Value, Values, SE3,
+};
+
+pub const GRAPH_FORMAT: &str = "rowslam-graph";
+pub const GRAPH_VERSION: u32 = 1;
+
+/// Why a graph file could not be read or used. Messages name the file and the record.
+#[derive(Debug, thiserror::Error)]
+pub enum GraphFileError {
+    #[error("{path}: cannot read: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: not a rowslam graph file: {message}")]
+    Parse { path: String, message: String },
+    #[error("{path}: format is '{found}', expected '{GRAPH_FORMAT}'")]
+    Format { path: String, found: String },
+    #[error("{path}: graph file version {found} is newer than this rowslam reads (up to {GRAPH_VERSION}); upgrade rowslam")]
+    NewerVersion { path: String, found: u32 },
+    #[error("{path}: {what}")]
+    Invalid { path: String, what: String },
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GraphFile {
+    pub format: String,
+    pub version: u32,
+    /// Cameras referenced by index from the records.
+    pub cameras: Vec<Camera>,
+    /// Nominal distance between neighbouring rows (m), if the field has one.
+    pub row_spacing_m: Option<f64>,
+    pub variables: Vec<VariableRecord>,
+    pub factors: Vec<FactorRecord>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VariableRecord {
+    pub key: String,
+    #[serde(flatten)]
+    pub value: ValueRecord,
+}
+
+/// A variable's value as written in files.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type")]
+pub enum ValueRecord {
+    SE3 { pose: PoseRecord },
+    Point3 { point: [f64; 3] },
+    /// n·(x − anchor) + anchor_distance = 0.
+    Plane3 { normal: [f64; 3], anchor: [f64; 3], anchor_distance: f64 },
+}
+
+impl ValueRecord {
+    pub fn from_value(value: &Value) -> Option<Self> {
+        Some(match value {
+            Value::SE3(x) => ValueRecord::SE3 { pose: x.into() },
+            Value::Point3(p) => ValueRecord::Point3 { point: [p.x, p.y, p.z] },
+            Value::Plane3(p) => ValueRecord::Plane3 {
+                normal: (*p.normal().vector()).into(),
+                anchor: (*p.anchor()).into(),
+                anchor_distance: p.anchor_distance(),
+            },
+            Value::SE2(_) | Value::Unit3(_) => return None,
+        })
+    }
+
+    pub fn to_value(&self) -> Option<Value> {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        Some(match self {
+            ValueRecord::SE3 { pose } => Value::SE3(pose.to_se3()?),
+            ValueRecord::Point3 { point } if finite(point) => Value::Point3(Vector3::from(*point)),
+            ValueRecord::Plane3 { normal, anchor, anchor_distance } if finite(anchor) && anchor_distance.is_finite() => {
+                let n = Unit3::new(Vector3::from(*normal))?;
+                Value::Plane3(Plane3::from_anchor(n, Vector3::from(*anchor), *anchor_distance))
+            }
+            _ => return None,
+        })
+    }
+}
+
+/// One factor as written in files.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FactorRecord {
+    /// The kind name (`stalk_detection`, ...), as `FactorKind::name`.
+    pub kind: String,
+    pub keys: Vec<String>,
+    pub measurement: Measurement,
+    /// 1-σ of each residual component (residual units).
+    pub sigmas: Vec<f64>,
+    /// `huber:1.345`, `cauchy:2`, ...; absent for none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kernel: Option<String>,
+}
+
+/// The measurement of a factor record; which keys it takes is in each doc line.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum Measurement {
+    /// [x_from, x_to]: X_from⁻¹·X_to.
+    Between { relative: PoseRecord },
+    /// [x]: the pose.
+    PosePrior { pose: PoseRecord },
+    /// [x, g]: the plane in camera coordinates.
+    GroundPlane { camera: usize, normal: [f64; 3], d: f64 },
+    /// [x, p]: the row direction in camera coordinates.
+    CornLine { camera: usize, direction: [f64; 3] },
+    /// [x, s, g]: the box of detection `detection` (id) at keyframe `frame`.
+    StalkDetection { camera: usize, frame: usize, detection: usize, track: u64, bbox: [f64; 4] },
+    /// [s, plane]: the point lies on the plane.
+    PointOnPlane,
+    /// [p, g]: the planes are perpendicular.
+    Perpendicular,
+    /// [a, b]: same normal, (a − b) distance at `reference` = `offset`.
+    ParallelPlanes { reference: [f64; 3], offset: f64 },
+    /// [x, p]: the plane's distance from camera `camera` at x, from SfM with frame `partner`.
+    PlaneDistance { camera: usize, distance: f64, partner: usize },
+    /// [x]: antenna at `lever_arm` (body) is at `position` (ENU).
+    Gnss { lever_arm: [f64; 3], position: [f64; 3] },
+}
+
+/// Which records to use and how: the ablation and kernel switches.
+#[derive(Clone, Debug, Default)]
+pub struct GraphSelection {
+    pub disabled: BTreeSet<FactorKind>,
+    /// Kernel overrides per kind; `None` in the map removes the kernel.
+    pub kernels: Vec<(FactorKind, Option<RobustKernel>)>,
+}
+
+impl GraphFile {
+    pub fn new(cameras: Vec<Camera>, row_spacing_m: Option<f64>) -> Self {
+        GraphFile {
+            format: GRAPH_FORMAT.to_string(),
+            version: GRAPH_VERSION,
+            cameras,
+            row_spacing_m,
+            variables: Vec::new(),
+            factors: Vec::new(),
+        }
+    }
+
+    /// Reads and checks a graph file: format, version, keys, cameras, numbers.
+    pub fn read(path: &Path) -> Result<Self, GraphFileError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| GraphFileError::Io { path: name.clone(), source })?;
+        Self::parse(&text, &name)
+    }
+
+    /// As [`GraphFile::read`], from text; `name` is used in messages.
+    pub fn parse(text: &str, name: &str) -> Result<Self, GraphFileError> {
+        // Check format and version before the body, so a newer file says so
+        // rather than failing on a field this version does not know.
+        #[derive(Deserialize)]
+        struct Header {
+            format: Option<String>,
+            version: Option<u32>,
+        }
+        let header: Header = serde_json::from_str(text).map_err(|e| GraphFileError::Parse { path: name.into(), message: e.to_string() })?;
+        let format = header.format.unwrap_or_default();
+        if format != GRAPH_FORMAT {
+            return Err(GraphFileError::Format { path: name.into(), found: format });
+        }
+        match header.version {
+            Some(v) if v > GRAPH_VERSION => return Err(GraphFileError::NewerVersion { path: name.into(), found: v }),
+            Some(_) => {}
+            None => return Err(GraphFileError::Parse { path: name.into(), message: "missing 'version'".into() }),
+        }
+        let file: GraphFile = serde_json::from_str(text).map_err(|e| GraphFileError::Parse { path: name.into(), message: e.to_string() })?;
+        file.check(name)?;
+        Ok(file)
+    }
+
+    pub fn write(&self, path: &Path) -> std::io::Result<()> {
+        let text = serde_json::to_string(self).map_err(std::io::Error::other)?;
+        super::write_atomically(path, text.as_bytes())
+    }
+
+    pub fn insert(&mut self, key: Key, value: &Value) {
+        if let Some(value) = ValueRecord::from_value(value) {
+            self.variables.push(VariableRecord { key: key.to_string(), value });
+        }
+    }
+
+    pub fn add(&mut self, kind: FactorKind, keys: &[Key], measurement: Measurement, sigmas: Vec<f64>, kernel: Option<RobustKernel>) {
+        self.factors.push(FactorRecord {
+            kind: kind.name().to_string(),
+            keys: keys.iter().map(|k| k.to_string()).collect(),
+            measurement,
+            sigmas,
+            kernel: kernel.map(|k| k.spec()),
+        });
+    }
+
+    /// The initial values.
+    pub fn values(&self) -> Result<Values, GraphFileError> {
+        let mut values = Values::new();
+        for (i, v) in self.variables.iter().enumerate() {
+            let key = Key::parse(&v.key).ok_or_else(|| self.invalid(format!("variable {i}: bad key '{}'", v.key)))?;
+            let value = v.value.to_value().ok_or_else(|| self.invalid(format!("variable {}: a number is not finite or a normal/quaternion is zero", v.key)))?;
+            if values.insert_value(key, value).is_some() {
+                return Err(self.invalid(format!("variable {} appears twice", v.key)));
+            }
+        }
+        Ok(values)
+    }
+
+    fn invalid(&self, what: String) -> GraphFileError {
+        GraphFileError::Invalid { path: String::new(), what }
+    }
+
+    /// The factors the selection keeps, as a graph.
+    pub fn to_graph(&self, selection: &GraphSelection) -> Result<FactorGraph, GraphFileError> {
+        let mut graph = FactorGraph::new();
+        for (i, record) in self.factors.iter().enumerate() {
+            let kind = FactorKind::from_name(&record.kind).ok_or_else(|| self.invalid(format!("factor {i}: unknown kind '{}'", record.kind)))?;
+            if selection.disabled.contains(&kind) {
+                continue;
+            }
+            let factor = self.factor(record).map_err(|what| self.invalid(format!("factor {i} ({kind}): {what}")))?;
+            let noise = NoiseModel::diagonal(&record.sigmas).map_err(|e| self.invalid(format!("factor {i} ({kind}): {e}")))?;
+            let mut kernel = match &record.kernel {
+                Some(spec) => Some(RobustKernel::parse(spec).map_err(|e| self.invalid(format!("factor {i} ({kind}): {e}")))?),
+                None => None,
+            };
+            if let Some((_, k)) = selection.kernels.iter().rev().find(|(k, _)| *k == kind) {
+                kernel = *k;
+            }
+            if noise.dim() != factor.residual_dim() {
+                return Err(self.invalid(format!("factor {i} ({kind}): {} sigmas for a residual of {}", noise.dim(), factor.residual_dim())));
+            }
+            graph.add_boxed(factor, noise, kernel, kind);
+        }
+        Ok(graph)
+    }
+
+    fn camera(&self, index: usize) -> Result<(SE3, Pinhole), String> {
+        let camera = self.cameras.get(index).ok_or_else(|| format!("camera {index} does not exist ({} cameras)", self.cameras.len()))?;
+        let pose = camera.body_from_camera().ok_or_else(|| format!("camera '{}' has a bad body_from_camera", camera.name))?;
+        let k = camera.intrinsics;
+        if !k.is_valid() {
+            return Err(format!("camera '{}' has bad intrinsics", camera.name));
+        }
+        Ok((pose, Pinhole { fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy }))
+    }
+
+    /// Builds the factor of one record, checking its keys' count and letters.
+    fn factor(&self, record: &FactorRecord) -> Result<Box<dyn Factor>, String> {
+        let keys: Vec<Key> = record.keys.iter().map(|k| Key::parse(k).ok_or_else(|| format!("bad key '{k}'"))).collect::<Result<_, _>>()?;
+        let want = |letters: &str| -> Result<(), String> {
+            let got: String = keys.iter().map(|k| k.letter()).collect();
+            // 'g' or 'p' both name planes; a PointOnPlane takes either.
+            let ok = got.len() == letters.len()
+                && got.chars().zip(letters.chars()).all(|(g, w)| g == w || (w == '*' && (g == 'g' || g == 'p')));
+            if ok { Ok(()) } else { Err(format!("keys {:?} do not fit (expected letters '{letters}', '*' = g or p)", record.keys)) }
+        };
+        let finite = |v: &[f64]| if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err("a number is not finite".to_string()) };
+        let pose = |k: Key| TypedKey::<SE3>::from_key(k);
+        let plane = |k: Key| TypedKey::<Plane3>::from_key(k);
+        let point = |k: Key| TypedKey::<Vector3<f64>>::from_key(k);
+        Ok(match &record.measurement {
+            Measurement::Between { relative } => {
+                want("xx")?;
+                Box::new(BetweenSE3::new(pose(keys[0]), pose(keys[1]), relative.to_se3().ok_or("bad relative pose")?))
+            }
+            Measurement::PosePrior { pose: p } => {
+                want("x")?;
+                Box::new(PriorSE3::new(pose(keys[0]), p.to_se3().ok_or("bad prior pose")?))
+            }
+            Measurement::GroundPlane { camera, normal, d } => {
+                want("xg")?;
+                finite(&[*d])?;
+                let (body_from_camera, _) = self.camera(*camera)?;
+                let n = Unit3::new(Vector3::from(*normal)).ok_or("normal is zero or not finite")?;
+                Box::new(GroundPlaneFactor::new(pose(keys[0]), plane(keys[1]), body_from_camera, n, *d))
+            }
+            Measurement::CornLine { camera, direction } => {
+                want("xp")?;
+                let (body_from_camera, _) = self.camera(*camera)?;
+                let v = Unit3::new(Vector3::from(*direction)).ok_or("direction is zero or not finite")?;
+                Box::new(CornLineFactor::new(pose(keys[0]), plane(keys[1]), body_from_camera, v))
+            }
+            Measurement::StalkDetection { camera, bbox, .. } => {
+                want("xsg")?;
+                finite(bbox)?;
+                let (body_from_camera, k) = self.camera(*camera)?;
+                let centre = Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]));
+                Box::new(StalkDetectionFactor::new(pose(keys[0]), point(keys[1]), plane(keys[2]), body_from_camera, k, centre))
+            }
+            Measurement::PointOnPlane => {
+                want("s*")?;
+                Box::new(PointOnPlaneFactor::new(point(keys[0]), plane(keys[1])))
+            }
+            Measurement::Perpendicular => {
+                want("**")?;
+                Box::new(PerpendicularPlanesFactor::new(plane(keys[0]), plane(keys[1])))
+            }
+            Measurement::ParallelPlanes { reference, offset } => {
+                want("**")?;
+                finite(reference)?;
+                finite(&[*offset])?;
+                Box::new(ParallelPlanesFactor::new(plane(keys[0]), plane(keys[1]), Vector3::from(*reference), *offset))
+            }
+            Measurement::PlaneDistance { camera, distance, .. } => {
+                want("xp")?;
+                finite(&[*distance])?;
+                let (body_from_camera, _) = self.camera(*camera)?;
+                Box::new(PlaneDistanceFactor::new(pose(keys[0]), plane(keys[1]), body_from_camera, *distance))
+            }
+            Measurement::Gnss { lever_arm, position } => {
+                want("x")?;
+                finite(lever_arm)?;
+                finite(position)?;
+                Box::new(GnssFactor::new(pose(keys[0]), Vector3::from(*lever_arm), Vector3::from(*position)))
+            }
+        })
+    }
+
+    /// Checks everything `to_graph` and `values` would, naming the file.
+    fn check(&self, name: &str) -> Result<(), GraphFileError> {
+        let rename = |e: GraphFileError| match e {
+            GraphFileError::Invalid { what, .. } => GraphFileError::Invalid { path: name.into(), what },
+            other => other,
+        };
+        let values = self.values().map_err(rename)?;
+        let graph = self.to_graph(&GraphSelection::default()).map_err(rename)?;
+        for (i, entry) in graph.entries().iter().enumerate() {
+            if let Some(k) = entry.factor.keys().iter().find(|k| !values.contains(**k)) {
+                return Err(GraphFileError::Invalid { path: name.into(), what: format!("factor {i} ({}) uses {k}, which has no initial value", entry.kind) });
+            }
+        }
+        Ok(())
+    }
+}
