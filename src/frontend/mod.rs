@@ -4,7 +4,10 @@
 //! - [`observations`]: the measurements of one field run, as plain values.
 
 pub use crate::graph::camera;
+pub mod builder;
+pub mod initializer;
 pub mod observations;
+pub mod sfm_distance;
 
 pub use crate::graph::camera::{Camera, Intrinsics};
 pub use observations::Measurements;

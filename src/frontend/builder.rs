@@ -1,0 +1,393 @@
+//! The builder: the one place where measurements become factors.
+//!
+//! [`build_graph`] turns a run's [`Measurements`] into a graph file: keyframe poses
+//! X(i); ground planes G(k) and corn planes P(k·n_sides + c) per segment k of
+//! `segment_m` metres of path (rows bend and fields tilt), side camera c; stalks
+//! S(j), one per track of ≥ `min_track_length` boxes. It runs the paper's SfM
+//! estimator on the matched pixels to get the plane-distance factors, then the
+//! paper's estimator ([`super::initializer`]) for the initial values. Camera 0 of
+//! the file is the front camera, camera 1 + c side camera c.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Vector3;
+
+use super::initializer::{self, InitError, PaperEstimate};
+use super::observations::Measurements;
+use super::sfm_distance::{estimate_plane_distance, SfmError, SfmOptions};
+use crate::graph::io::{GraphFile, Measurement};
+use crate::graph::key::{G, P, S, X};
+use crate::graph::{FactorKind, Key, Plane3, RobustKernel, Unit3, Value, SE3};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct BuilderOptions {
+    /// Length of path per plane segment (m); `f64::INFINITY` for one plane per side.
+    pub segment_m: f64,
+    /// Tracks with fewer boxes are left out (a single view has no parallax).
+    pub min_track_length: usize,
+    /// The field's nominal row spacing (m), for the parallel-planes factor.
+    pub row_spacing_m: Option<f64>,
+    /// 1-σ of a stalk off its corn plane (m): the lateral scatter of planting.
+    pub stalk_on_plane_sigma: f64,
+    /// 1-σ of a stalk's ground point off the ground plane (m).
+    pub stalk_on_ground_sigma: f64,
+    /// 1-σ of the corn plane's tilt from perpendicular to the ground (rad).
+    pub perpendicular_sigma: f64,
+    /// 1-σ of the two corn planes' normals (rad) and spacing (m).
+    pub parallel_sigmas: [f64; 2],
+    /// 1-σ of the change of a plane's normal (rad) and offset (m) between segments.
+    pub smoothness_sigmas: [f64; 2],
+    /// Floor on the SfM distance's 1-σ (m): its own estimate ignores model error.
+    pub sfm_sigma_floor: f64,
+    pub detection_kernel: Option<RobustKernel>,
+    pub sfm_kernel: Option<RobustKernel>,
+    pub sfm: SfmOptions,
+}
+
+impl Default for BuilderOptions {
+    fn default() -> Self {
+        BuilderOptions {
+            segment_m: 5.0,
+            min_track_length: 2,
+            row_spacing_m: Some(0.76),
+            stalk_on_plane_sigma: 0.03,
+            stalk_on_ground_sigma: 0.01,
+            perpendicular_sigma: 0.02,
+            parallel_sigmas: [0.02, 0.03],
+            smoothness_sigmas: [0.02, 0.01],
+            sfm_sigma_floor: 0.005,
+            detection_kernel: Some(RobustKernel::Huber(1.345)),
+            sfm_kernel: Some(RobustKernel::Huber(1.345)),
+            sfm: SfmOptions::default(),
+        }
+    }
+}
+
+/// What the builder did with the measurements.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct BuildReport {
+    pub keyframes: usize,
+    pub segments: usize,
+    pub stalks: usize,
+    pub detections: usize,
+    pub short_tracks_dropped: usize,
+    pub sfm_estimates: usize,
+    pub sfm_small_translation: usize,
+    pub sfm_no_consensus: usize,
+}
+
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum BuildError {
+    #[error("no keyframes")]
+    NoKeyframes,
+    #[error("camera '{0}' has a bad mounting pose or intrinsics")]
+    BadCamera(String),
+    #[error("odometry record {index} ({from} → {to}) is not finite or names a keyframe outside 0..{keyframes}")]
+    BadOdometry { index: usize, from: usize, to: usize, keyframes: usize },
+    #[error("the first-pose prior is not finite")]
+    BadPrior,
+    #[error("{what} {index} names keyframe {keyframe} or camera {camera}, which do not exist")]
+    BadReference { what: &'static str, index: usize, keyframe: usize, camera: usize },
+    #[error("initializer: {0}")]
+    Init(#[from] InitError),
+}
+
+/// Segment of each keyframe: path length along the odometry chain / segment_m.
+fn segments(poses: &[SE3], segment_m: f64) -> Vec<u64> {
+    let mut length = 0.0;
+    let mut out = Vec::with_capacity(poses.len());
+    for (i, x) in poses.iter().enumerate() {
+        if i > 0 {
+            length += (x.translation - poses[i - 1].translation).norm();
+        }
+        let k = if segment_m.is_finite() { (length / segment_m).floor() } else { 0.0 };
+        out.push(k as u64);
+    }
+    out
+}
+
+fn check(m: &Measurements) -> Result<(), BuildError> {
+    let n = m.keyframe_stamps.len();
+    if n == 0 {
+        return Err(BuildError::NoKeyframes);
+    }
+    for camera in std::iter::once(&m.front).chain(&m.sides) {
+        if camera.body_from_camera().is_none() || !camera.intrinsics.is_valid() {
+            return Err(BuildError::BadCamera(camera.name.clone()));
+        }
+    }
+    m.first_pose.world_from_body.to_se3().ok_or(BuildError::BadPrior)?;
+    for (index, o) in m.odometry.iter().enumerate() {
+        if o.from >= n || o.to >= n || o.relative.to_se3().is_none() || !o.sigmas.iter().all(|s| s.is_finite() && *s > 0.0) {
+            return Err(BuildError::BadOdometry { index, from: o.from, to: o.to, keyframes: n });
+        }
+    }
+    let sides = m.sides.len();
+    let bad = |what, index, keyframe: usize, camera: usize| BuildError::BadReference { what, index, keyframe, camera };
+    for (i, d) in m.detections.iter().enumerate() {
+        if d.keyframe >= n || d.camera >= sides || !d.bbox.iter().all(|v| v.is_finite()) {
+            return Err(bad("detection", i, d.keyframe, d.camera));
+        }
+    }
+    for (i, f) in m.matches.iter().enumerate() {
+        if f.frame_a >= n || f.frame_b >= n || f.camera >= sides {
+            return Err(bad("match set", i, f.frame_a.max(f.frame_b), f.camera));
+        }
+    }
+    for (i, o) in m.ground_planes.iter().enumerate() {
+        if o.keyframe >= n {
+            return Err(bad("ground-plane observation", i, o.keyframe, 0));
+        }
+    }
+    for (i, o) in m.corn_lines.iter().enumerate() {
+        if o.keyframe >= n {
+            return Err(bad("corn-line observation", i, o.keyframe, 0));
+        }
+    }
+    for (i, o) in m.gnss.iter().enumerate() {
+        if o.keyframe >= n {
+            return Err(bad("GNSS fix", i, o.keyframe, 0));
+        }
+    }
+    Ok(())
+}
+
+/// The key of corn plane (segment k, side camera c).
+pub fn corn_key(k: u64, c: usize, sides: usize) -> Key {
+    P(k * sides as u64 + c as u64).key()
+}
+
+pub fn build_graph(m: &Measurements, options: &BuilderOptions) -> Result<(GraphFile, BuildReport), BuildError> {
+    check(m)?;
+    let sides = m.sides.len();
+    let mut cameras = vec![m.front.clone()];
+    cameras.extend(m.sides.iter().cloned());
+    let mut file = GraphFile::new(cameras, options.row_spacing_m);
+    let mut report = BuildReport { keyframes: m.keyframe_stamps.len(), ..Default::default() };
+    let x = |i: usize| X(i as u64).key();
+
+    // Motion: the prior and odometry, and from them the keyframe segments.
+    let prior = m.first_pose.world_from_body;
+    file.add(FactorKind::PosePrior, &[x(0)], Measurement::PosePrior { pose: prior }, m.first_pose.sigmas.to_vec(), None);
+    for o in &m.odometry {
+        file.add(FactorKind::Odometry, &[x(o.from), x(o.to)], Measurement::Between { relative: o.relative }, o.sigmas.to_vec(), None);
+    }
+    let chain = initializer::odometry_poses(&file)?;
+    let poses: Vec<SE3> = (0..m.keyframe_stamps.len()).map(|i| chain[&x(i)]).collect();
+    let segment = segments(&poses, options.segment_m);
+    report.segments = segment.last().map_or(0, |k| *k as usize + 1);
+
+    // Planes seen by the front camera.
+    for o in &m.ground_planes {
+        let sig = vec![o.sigma_normal, o.sigma_normal, o.sigma_d];
+        let meas = Measurement::GroundPlane { camera: 0, normal: o.normal.into(), d: o.d };
+        file.add(FactorKind::GroundPlane, &[x(o.keyframe), G(segment[o.keyframe]).key()], meas, sig, None);
+    }
+    for o in &m.corn_lines {
+        for c in 0..sides {
+            let meas = Measurement::CornLine { camera: 0, direction: o.direction.into() };
+            file.add(FactorKind::CornLine, &[x(o.keyframe), corn_key(segment[o.keyframe], c, sides)], meas, vec![o.sigma], None);
+        }
+    }
+    for g in &m.gnss {
+        let meas = Measurement::Gnss { lever_arm: [0.0; 3], position: g.position.into() };
+        file.add(FactorKind::Gnss, &[x(g.keyframe)], meas, vec![g.sigma; 3], None);
+    }
+
+    // Tracks → stalks, numbered in order of first appearance.
+    let mut tracks: BTreeMap<(usize, u64), Vec<usize>> = BTreeMap::new();
+    for (i, d) in m.detections.iter().enumerate() {
+        tracks.entry((d.camera, d.track)).or_default().push(i);
+    }
+    let mut ordered: Vec<(&(usize, u64), &Vec<usize>)> = tracks.iter().collect();
+    ordered.sort_by_key(|(_, dets)| dets[0]);
+    let mut stalk_segment = BTreeMap::new();
+    for (&(camera, track), dets) in ordered {
+        if dets.len() < options.min_track_length {
+            report.short_tracks_dropped += 1;
+            continue;
+        }
+        let s = S(report.stalks as u64).key();
+        report.stalks += 1;
+        let mut frames: Vec<usize> = dets.iter().map(|i| m.detections[*i].keyframe).collect();
+        frames.sort_unstable();
+        let k = segment[frames[frames.len() / 2]];
+        stalk_segment.insert(s, (k, camera));
+        for &i in dets {
+            let d = &m.detections[i];
+            let meas = Measurement::StalkDetection { camera: 1 + camera, frame: d.keyframe, detection: d.id, track, bbox: d.bbox };
+            file.add(FactorKind::StalkDetection, &[x(d.keyframe), s, G(k).key()], meas, vec![d.sigma_px], options.detection_kernel);
+            report.detections += 1;
+        }
+    }
+
+    // SfM plane distances, with n_p from the front camera at frame a.
+    let (ground_obs, lines) = initializer::plane_observations(&file, &chain)?;
+    for f in &m.matches {
+        let a = x(f.frame_a);
+        let (Some(g), Some(line)) = (initializer::nearest(&ground_obs, a).map(|p| *p.normal().vector()), initializer::nearest(&lines, a)) else { continue };
+        let Some(n_world) = initializer::corn_normal(&g, &line) else { continue };
+        let cam = 1 + f.camera;
+        let world_from_a = initializer::world_from_camera(&file, &poses[f.frame_a], cam)?;
+        let world_from_b = initializer::world_from_camera(&file, &poses[f.frame_b], cam)?;
+        let b_from_a = world_from_b.between(&world_from_a);
+        let n_a = world_from_a.rotation.inverse().act(n_world.vector());
+        let k = m.sides[f.camera].intrinsics;
+        match estimate_plane_distance(&f.pairs, &k, b_from_a.rotation.matrix(), &b_from_a.translation, &n_a, &options.sfm) {
+            Ok(est) => {
+                report.sfm_estimates += 1;
+                let meas = Measurement::PlaneDistance { camera: cam, distance: est.distance, partner: f.frame_b };
+                let sigma = est.sigma.max(options.sfm_sigma_floor);
+                file.add(FactorKind::SfmDistance, &[x(f.frame_a), corn_key(segment[f.frame_a], f.camera, sides)], meas, vec![sigma], options.sfm_kernel);
+            }
+            Err(SfmError::SmallTranslation { .. }) => report.sfm_small_translation += 1,
+            Err(_) => report.sfm_no_consensus += 1,
+        }
+    }
+
+    // Initial values from the paper's estimate.
+    let paper = initializer::paper_estimate(&file)?;
+    add_relations_and_values(&mut file, &paper, &poses, &segment, &stalk_segment, sides, options);
+    Ok((file, report))
+}
+
+/// The mean position of the keyframes of each segment: where its planes are anchored.
+fn segment_centres(poses: &[SE3], segment: &[u64]) -> BTreeMap<u64, Vector3<f64>> {
+    let mut sums: BTreeMap<u64, (Vector3<f64>, f64)> = BTreeMap::new();
+    for (x, k) in poses.iter().zip(segment) {
+        let e = sums.entry(*k).or_insert((Vector3::zeros(), 0.0));
+        e.0 += x.translation;
+        e.1 += 1.0;
+    }
+    sums.into_iter().map(|(k, (s, n))| (k, s / n)).collect()
+}
+
+/// The plane through the median offset of `planes` at `centre`, with their mean normal.
+fn consensus_plane(planes: &[Plane3], centre: &Vector3<f64>) -> Option<Plane3> {
+    let sum: Vector3<f64> = planes.iter().map(|p| p.normal().vector()).sum();
+    let n = Unit3::new(sum)?;
+    let mut offsets: Vec<f64> = planes.iter().map(|p| p.distance(centre)).collect();
+    offsets.sort_by(f64::total_cmp);
+    let mid = offsets.len() / 2;
+    let offset = if offsets.len() % 2 == 1 { offsets[mid] } else { 0.5 * (offsets[mid - 1] + offsets[mid]) };
+    Some(Plane3::from_anchor(n, *centre, offset))
+}
+
+fn nearest_segment<V: Copy>(map: &BTreeMap<u64, V>, k: u64) -> Option<V> {
+    map.iter().min_by_key(|(j, _)| j.abs_diff(k)).map(|(_, v)| *v)
+}
+
+fn add_relations_and_values(
+    file: &mut GraphFile,
+    paper: &PaperEstimate,
+    poses: &[SE3],
+    segment: &[u64],
+    stalk_segment: &BTreeMap<Key, (u64, usize)>,
+    sides: usize,
+    options: &BuilderOptions,
+) {
+    let centres = segment_centres(poses, segment);
+    let seg_of = |key: &Key| segment.get(key.index() as usize).copied();
+    // Ground planes per segment from the frames' ground observations.
+    let mut ground_frames: BTreeMap<u64, Vec<Plane3>> = BTreeMap::new();
+    for (x, g) in &paper.ground {
+        if let Some(k) = seg_of(x) {
+            ground_frames.entry(k).or_default().push(*g);
+        }
+    }
+    let mut ground: BTreeMap<u64, Plane3> = BTreeMap::new();
+    for (k, c) in &centres {
+        if let Some(p) = ground_frames.get(k).and_then(|ps| consensus_plane(ps, c)) {
+            ground.insert(*k, p);
+        }
+    }
+    // Corn planes per segment and side from the frames' corn planes.
+    let mut corn_frames: BTreeMap<(u64, usize), Vec<Plane3>> = BTreeMap::new();
+    for ((x, cam), p) in &paper.corn {
+        if let Some(k) = seg_of(x) {
+            corn_frames.entry((k, cam - 1)).or_default().push(*p);
+        }
+    }
+    let used: std::collections::BTreeSet<Key> = file.factors.iter().flat_map(|r| r.keys.iter().filter_map(|k| Key::parse(k))).collect();
+    let mut corn: BTreeMap<(u64, usize), Plane3> = BTreeMap::new();
+    for c in 0..sides {
+        let by_segment: BTreeMap<u64, Plane3> = centres
+            .iter()
+            .filter_map(|(k, centre)| Some((*k, consensus_plane(corn_frames.get(&(*k, c))?, centre)?)))
+            .collect();
+        for (k, centre) in &centres {
+            let key = corn_key(*k, c, sides);
+            let stalks_here = stalk_segment.values().any(|&(sk, sc)| sk == *k && sc == c);
+            if !(stalks_here || used.contains(&key)) {
+                continue;
+            }
+            // A segment with no frame plane of its own takes its nearest neighbour's.
+            if let Some(p) = by_segment.get(k).copied().or_else(|| nearest_segment(&by_segment, *k)) {
+                corn.insert((*k, c), Plane3::from_anchor(*p.normal(), *centre, p.distance(centre)));
+            }
+        }
+    }
+    // Keep ground segments with a value even if nothing but relations touch them.
+    let ground_fallback: BTreeMap<u64, Plane3> = centres
+        .iter()
+        .filter_map(|(k, centre)| {
+            let p = ground.get(k).copied().or_else(|| nearest_segment(&ground, *k))?;
+            Some((*k, Plane3::from_anchor(*p.normal(), *centre, p.distance(centre))))
+        })
+        .collect();
+
+    // Relations.
+    for (s, (k, c)) in stalk_segment {
+        file.add(FactorKind::StalkOnPlane, &[*s, corn_key(*k, *c, sides)], Measurement::PointOnPlane, vec![options.stalk_on_plane_sigma], None);
+        file.add(FactorKind::StalkOnGround, &[*s, G(*k).key()], Measurement::PointOnPlane, vec![options.stalk_on_ground_sigma], None);
+    }
+    for (k, c) in corn.keys() {
+        file.add(FactorKind::PlanePerpendicular, &[corn_key(*k, *c, sides), G(*k).key()], Measurement::Perpendicular, vec![options.perpendicular_sigma], None);
+    }
+    if let (Some(spacing), true) = (options.row_spacing_m, sides >= 2) {
+        for (k, centre) in &centres {
+            let (Some(a), Some(b)) = (corn.get(&(*k, 1)), corn.get(&(*k, 0))) else { continue };
+            // The sign of the offset follows the planes' shared orientation.
+            let offset = spacing * (a.distance(centre) - b.distance(centre)).signum();
+            let [sn, so] = options.parallel_sigmas;
+            let meas = Measurement::ParallelPlanes { reference: (*centre).into(), offset };
+            file.add(FactorKind::PlaneParallel, &[corn_key(*k, 1, sides), corn_key(*k, 0, sides)], meas, vec![sn, sn, sn, so], None);
+        }
+    }
+    let [sn, so] = options.smoothness_sigmas;
+    let smooth = |file: &mut GraphFile, a: Key, b: Key, ka: u64, kb: u64| {
+        // Where the segments meet: the first keyframe of the later one.
+        let boundary = segment.iter().position(|s| *s == kb).map_or(centres[&ka], |i| poses[i].translation);
+        let meas = Measurement::ParallelPlanes { reference: boundary.into(), offset: 0.0 };
+        file.add(FactorKind::PlaneSmoothness, &[a, b], meas, vec![sn, sn, sn, so], None);
+    };
+    let ground_keys: Vec<u64> = ground_fallback.keys().copied().collect();
+    for w in ground_keys.windows(2) {
+        smooth(file, G(w[0]).key(), G(w[1]).key(), w[0], w[1]);
+    }
+    for c in 0..sides {
+        let ks: Vec<u64> = corn.keys().filter(|(_, cc)| *cc == c).map(|(k, _)| *k).collect();
+        for w in ks.windows(2) {
+            smooth(file, corn_key(w[0], c, sides), corn_key(w[1], c, sides), w[0], w[1]);
+        }
+    }
+
+    // Values: poses, planes, stalks (the paper's ground points).
+    for (i, x) in poses.iter().enumerate() {
+        file.insert(X(i as u64).key(), &Value::SE3(paper.poses.get(&X(i as u64).key()).copied().unwrap_or(*x)));
+    }
+    for (k, g) in &ground_fallback {
+        file.insert(G(*k).key(), &Value::Plane3(*g));
+    }
+    for ((k, c), p) in &corn {
+        file.insert(corn_key(*k, *c, sides), &Value::Plane3(*p));
+    }
+    for s in stalk_segment.keys() {
+        if let Some(st) = paper.stalks.get(s) {
+            file.insert(*s, &Value::Point3(st.ground_point));
+        }
+    }
+    // Stalks whose every ray missed: drop their factors (no value to start from).
+    let valued: std::collections::BTreeSet<String> = file.variables.iter().map(|v| v.key.clone()).collect();
+    file.factors.retain(|r| r.keys.iter().all(|k| valued.contains(k)));
+}
