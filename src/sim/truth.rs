@@ -44,3 +44,29 @@ pub struct TrueStalk {
     pub lean_rad: f64,
     pub lean_azimuth_rad: f64,
 }
+
+/// Why a truth file could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum TruthError {
+    #[error("{path}: cannot read: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("{path}: not a rowslam truth file: {message}")]
+    Parse { path: String, message: String },
+    #[error("{path}: truth file version {found} is newer than this rowslam reads (up to {TRUTH_VERSION})")]
+    NewerVersion { path: String, found: u32 },
+}
+
+impl Truth {
+    pub fn read(path: &std::path::Path) -> Result<Truth, TruthError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| TruthError::Io { path: name.clone(), source })?;
+        let truth: Truth = serde_json::from_str(&text).map_err(|e| TruthError::Parse { path: name.clone(), message: e.to_string() })?;
+        if truth.format != TRUTH_FORMAT {
+            return Err(TruthError::Parse { path: name, message: format!("format is '{}', expected '{TRUTH_FORMAT}'", truth.format) });
+        }
+        if truth.version > TRUTH_VERSION {
+            return Err(TruthError::NewerVersion { path: name, found: truth.version });
+        }
+        Ok(truth)
+    }
+}
