@@ -19,8 +19,10 @@
 //! assert!((solution.values.get(x2(1)).unwrap().translation.x - 1.0).abs() < 1e-6);
 //! ```
 
+pub mod eval;
 pub mod frontend;
 pub mod graph;
+pub mod mapping;
 pub mod sim;
 pub mod solvers;
 

@@ -1,6 +1,7 @@
 //! The command line: thin wrappers that read files, call the library and print
 //! tables or one JSON object per command (`--json`).
 
+mod field;
 mod g2o;
 
 use std::process::ExitCode;
@@ -25,6 +26,14 @@ enum Command {
         #[command(subcommand)]
         command: g2o::G2oCommand,
     },
+    /// Simulate a field run: writes RUN/{scenario.toml, truth.json, graph.json}.
+    Simulate(field::SimulateArgs),
+    /// Run a configuration (paper or joint) on a graph file.
+    Optimize(field::OptimizeArgs),
+    /// Accuracy of a result against the run's truth.
+    Eval(field::EvalArgs),
+    /// Paper, joint, and joint without each factor kind, as one table.
+    Ablate(field::AblateArgs),
 }
 
 /// Runs the command line and maps errors to a message and exit code 1.
@@ -32,6 +41,10 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::G2o { command } => g2o::run(command),
+        Command::Simulate(args) => field::simulate_command(args),
+        Command::Optimize(args) => field::optimize_command(args),
+        Command::Eval(args) => field::eval_command(args),
+        Command::Ablate(args) => field::ablate_command(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -37,8 +37,11 @@ pub struct BuilderOptions {
     pub parallel_sigmas: [f64; 2],
     /// 1-σ of the change of a plane's normal (rad) and offset (m) between segments.
     pub smoothness_sigmas: [f64; 2],
-    /// Floor on the SfM distance's 1-σ (m): its own estimate ignores model error.
+    /// Floor on the SfM distance's 1-σ (m): its own estimate sees only the few
+    /// stalks in view, whose lateral scatter (≈2.5 cm) it cannot average out.
     pub sfm_sigma_floor: f64,
+    /// Default Cauchy(3): redescending, so boxes of a neighbouring stalk or weed
+    /// that the tracker put in the wrong track lose their pull (Huber's stays).
     pub detection_kernel: Option<RobustKernel>,
     pub sfm_kernel: Option<RobustKernel>,
     pub sfm: SfmOptions,
@@ -55,8 +58,8 @@ impl Default for BuilderOptions {
             perpendicular_sigma: 0.02,
             parallel_sigmas: [0.02, 0.03],
             smoothness_sigmas: [0.02, 0.01],
-            sfm_sigma_floor: 0.005,
-            detection_kernel: Some(RobustKernel::Huber(1.345)),
+            sfm_sigma_floor: 0.015,
+            detection_kernel: Some(RobustKernel::Cauchy(3.0)),
             sfm_kernel: Some(RobustKernel::Huber(1.345)),
             sfm: SfmOptions::default(),
         }
@@ -89,7 +92,13 @@ pub enum BuildError {
     #[error("{what} {index} names keyframe {keyframe} or camera {camera}, which do not exist")]
     BadReference { what: &'static str, index: usize, keyframe: usize, camera: usize },
     #[error("initializer: {0}")]
-    Init(#[from] InitError),
+    Init(InitError),
+}
+
+impl From<InitError> for BuildError {
+    fn from(e: InitError) -> Self {
+        BuildError::Init(e)
+    }
 }
 
 /// Segment of each keyframe: path length along the odometry chain / segment_m.

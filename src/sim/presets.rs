@@ -50,10 +50,13 @@ fn organic(s: &mut Scenario) {
     s.weeds.per_m = 8.0;
     s.detector.miss_rate = 0.18;
     s.detector.weed_track_rate = 0.25;
-    s.detector.mis_association_rate = 0.15;
+    // Calibrated so the paper configuration's ε1 lands near the paper's organic
+    // figure (3.5 cm, Table III): weed stems among the stalks pull tracks onto the
+    // wrong stem and put features off the corn plane inside the boxes.
+    s.detector.mis_association_rate = 0.3;
     s.detector.occlusion_rate = 0.25;
     s.detector.occlusion_max_fraction = 0.7;
-    s.features.outlier_fraction = 0.15;
+    s.features.outlier_fraction = 0.3;
 }
 
 fn windy(s: &mut Scenario) {

@@ -48,8 +48,8 @@ pub struct TrueStalk {
 /// Why a truth file could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum TruthError {
-    #[error("{path}: cannot read: {source}")]
-    Io { path: String, source: std::io::Error },
+    #[error("{path}: cannot read: {error}")]
+    Io { path: String, error: std::io::Error },
     #[error("{path}: not a rowslam truth file: {message}")]
     Parse { path: String, message: String },
     #[error("{path}: truth file version {found} is newer than this rowslam reads (up to {TRUTH_VERSION})")]
@@ -59,7 +59,7 @@ pub enum TruthError {
 impl Truth {
     pub fn read(path: &std::path::Path) -> Result<Truth, TruthError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| TruthError::Io { path: name.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|error| TruthError::Io { path: name.clone(), error })?;
         let truth: Truth = serde_json::from_str(&text).map_err(|e| TruthError::Parse { path: name.clone(), message: e.to_string() })?;
         if truth.format != TRUTH_FORMAT {
             return Err(TruthError::Parse { path: name, message: format!("format is '{}', expected '{TRUTH_FORMAT}'", truth.format) });

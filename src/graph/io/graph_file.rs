@@ -33,8 +33,8 @@ pub const GRAPH_VERSION: u32 = 1;
 /// Why a graph file could not be read or used. Messages name the file and the record.
 #[derive(Debug, thiserror::Error)]
 pub enum GraphFileError {
-    #[error("{path}: cannot read: {source}")]
-    Io { path: String, source: std::io::Error },
+    #[error("{path}: cannot read: {error}")]
+    Io { path: String, error: std::io::Error },
     #[error("{path}: not a rowslam graph file: {message}")]
     Parse { path: String, message: String },
     #[error("{path}: format is '{found}', expected '{GRAPH_FORMAT}'")]
@@ -165,7 +165,7 @@ impl GraphFile {
     /// Reads and checks a graph file: format, version, keys, cameras, numbers.
     pub fn read(path: &Path) -> Result<Self, GraphFileError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| GraphFileError::Io { path: name.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|error| GraphFileError::Io { path: name.clone(), error })?;
         Self::parse(&text, &name)
     }
 

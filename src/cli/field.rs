@@ -1,0 +1,345 @@
+//! The corn-row commands: `simulate`, `optimize`, `eval`, `ablate`.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context};
+use clap::{Args, ValueEnum};
+
+use crate::eval::{evaluate, Metrics};
+use crate::frontend::builder::{build_graph, BuilderOptions};
+use crate::graph::io::{GraphFile, GraphSelection};
+use crate::graph::{FactorKind, RobustKernel};
+use crate::mapping::{parse_kinds, run, Config, MapResult};
+use crate::sim::{simulate, Scenario, Truth};
+use crate::solvers::SolverOptions;
+
+#[derive(Args)]
+pub struct SimulateArgs {
+    /// A built-in scenario: conventional, organic, windy, consistent.
+    #[arg(long, conflicts_with = "scenario")]
+    preset: Option<String>,
+    /// A scenario file (TOML; see `datasets/scenarios/`).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Override a parameter: `detector.miss_rate=0.2` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Row length (m); overrides the scenario's run.length_m.
+    #[arg(long)]
+    length_m: Option<f64>,
+    /// Shift the whole field by X,Y,Z metres (world frame).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    offset: Option<String>,
+    /// Plane segment length for the graph (m); `inf` for one plane per side.
+    #[arg(long, default_value_t = 5.0)]
+    segment_m: f64,
+    /// Replace RUN if it exists.
+    #[arg(long)]
+    force: bool,
+    /// The run folder to write.
+    #[arg(short, long)]
+    output: PathBuf,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ConfigArg {
+    Paper,
+    Joint,
+}
+
+#[derive(Args, Clone)]
+pub struct SelectionArgs {
+    /// Leave out a factor kind (repeatable): odometry, ground_plane, corn_line,
+    /// stalk_detection, stalk_on_plane, stalk_on_ground, plane_perpendicular,
+    /// plane_parallel, plane_smoothness, sfm_distance, pose_prior, gnss.
+    #[arg(long = "disable", value_name = "KIND")]
+    disable: Vec<String>,
+    /// Robust kernel per kind: `stalk_detection=cauchy:2`, `sfm_distance=none`.
+    #[arg(long = "kernel", value_name = "KIND=SPEC")]
+    kernels: Vec<String>,
+}
+
+impl SelectionArgs {
+    fn selection(&self) -> anyhow::Result<GraphSelection> {
+        let disabled = parse_kinds(&self.disable).map_err(anyhow::Error::msg)?;
+        let mut kernels = Vec::new();
+        for spec in &self.kernels {
+            let (kind, k) = spec.split_once('=').with_context(|| format!("--kernel '{spec}': expected KIND=SPEC"))?;
+            let kind = FactorKind::from_name(kind).with_context(|| format!("--kernel '{spec}': unknown factor kind '{kind}'"))?;
+            let kernel = if k == "none" { None } else { Some(RobustKernel::parse(k).map_err(|e| anyhow::anyhow!("--kernel '{spec}': {e}"))?) };
+            kernels.push((kind, kernel));
+        }
+        Ok(GraphSelection { disabled, kernels })
+    }
+}
+
+#[derive(Args)]
+pub struct OptimizeArgs {
+    graph: PathBuf,
+    #[arg(long, value_enum, default_value = "joint")]
+    config: ConfigArg,
+    #[command(flatten)]
+    selection: SelectionArgs,
+    /// Result file (default: `<config>.result.json` beside the graph).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct EvalArgs {
+    /// A result file written by `optimize`.
+    result: PathBuf,
+    /// The truth (default: truth.json beside the graph).
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct AblateArgs {
+    graph: PathBuf,
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    /// Kernel overrides applied to every joint row.
+    #[arg(long = "kernel", value_name = "KIND=SPEC")]
+    kernels: Vec<String>,
+    /// Also write the table as CSV here.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_offset(text: &str) -> anyhow::Result<[f64; 3]> {
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--offset '{text}': expected X,Y,Z in metres"))?;
+    match parts[..] {
+        [x, y, z] if parts.iter().all(|v| v.is_finite()) => Ok([x, y, z]),
+        _ => bail!("--offset '{text}': expected three finite numbers X,Y,Z"),
+    }
+}
+
+/// Writes the files of a run folder into a fresh sibling folder, then moves it in
+/// place, so an existing run is never left half-overwritten.
+fn write_run_folder(dir: &Path, files: &[(&str, Vec<u8>)], force: bool) -> anyhow::Result<()> {
+    if dir.exists() && !force {
+        bail!("{}: exists; pass --force to replace it", dir.display());
+    }
+    let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create", parent.display()))?;
+    let name = dir.file_name().context("the run folder needs a name")?.to_string_lossy().to_string();
+    let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir_all(&staging).with_context(|| format!("{}: cannot create", staging.display()))?;
+    for (file, bytes) in files {
+        std::fs::write(staging.join(file), bytes).with_context(|| format!("{}: cannot write {file}", staging.display()))?;
+    }
+    if dir.exists() {
+        let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+        std::fs::rename(dir, &old).with_context(|| format!("{}: cannot move aside", dir.display()))?;
+        std::fs::rename(&staging, dir).with_context(|| format!("{}: cannot move into place", dir.display()))?;
+        std::fs::remove_dir_all(&old).with_context(|| format!("{}: cannot remove", old.display()))?;
+    } else {
+        std::fs::rename(&staging, dir).with_context(|| format!("{}: cannot move into place", dir.display()))?;
+    }
+    Ok(())
+}
+
+pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
+    let mut scenario = match (&args.preset, &args.scenario) {
+        (_, Some(path)) => Scenario::from_toml_file(path)?,
+        (Some(name), None) => Scenario::preset(name)?,
+        (None, None) => Scenario::preset("conventional")?,
+    };
+    for s in &args.sets {
+        scenario.set(s)?;
+    }
+    if let Some(l) = args.length_m {
+        scenario.set(&format!("run.length_m={l:?}"))?;
+    }
+    if let Some(o) = &args.offset {
+        let [x, y, z] = parse_offset(o)?;
+        scenario.set(&format!("run.offset=[{x:?}, {y:?}, {z:?}]"))?;
+    }
+    scenario.validate()?;
+    let run = simulate(&scenario, args.seed)?;
+    let options = BuilderOptions { segment_m: args.segment_m, row_spacing_m: Some(run.truth.row_spacing_m), ..Default::default() };
+    let (graph, report) = build_graph(&run.measurements, &options)?;
+    let files = [
+        ("scenario.toml", run.scenario.to_toml().into_bytes()),
+        ("truth.json", serde_json::to_vec(&run.truth)?),
+        ("graph.json", serde_json::to_vec(&graph)?),
+    ];
+    write_run_folder(&args.output, &files, args.force)?;
+    if args.json {
+        println!("{}", serde_json::json!({ "run": args.output, "seed": args.seed, "build": report }));
+    } else {
+        println!(
+            "{}: {} keyframes, {} stalks ({} true), {} detections, {} SfM distances ({} pairs below the translation threshold, {} without consensus), {} short tracks left out",
+            args.output.display(), report.keyframes, report.stalks, run.truth.stalks.len(), report.detections,
+            report.sfm_estimates, report.sfm_small_translation, report.sfm_no_consensus, report.short_tracks_dropped
+        );
+    }
+    Ok(())
+}
+
+fn config(c: ConfigArg) -> Config {
+    match c {
+        ConfigArg::Paper => Config::Paper,
+        ConfigArg::Joint => Config::Joint,
+    }
+}
+
+fn read_graph(path: &Path) -> anyhow::Result<GraphFile> {
+    Ok(GraphFile::read(path)?)
+}
+
+fn truth_beside(graph: &Path, truth: Option<&Path>) -> anyhow::Result<Truth> {
+    let path = match truth {
+        Some(t) => t.to_path_buf(),
+        None => graph.parent().unwrap_or(Path::new(".")).join("truth.json"),
+    };
+    Truth::read(&path).map_err(anyhow::Error::from)
+}
+
+pub fn optimize_command(args: OptimizeArgs) -> anyhow::Result<()> {
+    let file = read_graph(&args.graph)?;
+    let selection = args.selection.selection()?;
+    let config = config(args.config);
+    let result = run(&file, &args.graph.to_string_lossy(), config, &selection, &SolverOptions::default())
+        .with_context(|| format!("{}: {} configuration", args.graph.display(), config.name()))?;
+    let out = args
+        .output
+        .clone()
+        .unwrap_or_else(|| args.graph.parent().unwrap_or(Path::new(".")).join(format!("{}.result.json", config.name())));
+    result.write(&out).with_context(|| format!("{}: cannot write", out.display()))?;
+    if args.json {
+        println!("{}", serde_json::json!({ "output": out, "config": config.name(), "stalks": result.stalks.len(), "solve": result.solve, "solve_seconds": result.solve_seconds, "cost_by_kind": result.cost_by_kind }));
+    } else {
+        let how = result.solve.as_ref().map_or(String::from("paper estimate"), |s| format!("{} after {} iterations, cost {:.6e} → {:.6e}", s.termination, s.iterations, s.initial_cost, s.final_cost));
+        println!("{}: {} stalks, {how}, {:.3} s", out.display(), result.stalks.len(), result.solve_seconds);
+    }
+    Ok(())
+}
+
+/// The graph a result came from: as recorded, else beside the result.
+fn graph_of(result_path: &Path, result: &MapResult) -> anyhow::Result<PathBuf> {
+    let recorded = PathBuf::from(&result.graph);
+    let beside = result_path.parent().unwrap_or(Path::new(".")).join("graph.json");
+    [recorded.clone(), beside].into_iter().find(|p| p.exists()).with_context(|| {
+        format!("{}: its graph file '{}' is not found (nor graph.json beside it)", result_path.display(), recorded.display())
+    })
+}
+
+pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
+    let result = MapResult::read(&args.result)?;
+    let graph_path = graph_of(&args.result, &result)?;
+    let graph = read_graph(&graph_path)?;
+    let truth = truth_beside(&graph_path, args.truth.as_deref())?;
+    let m = evaluate(&result, &graph, &truth).with_context(|| format!("{}", args.result.display()))?;
+    if args.json {
+        println!("{}", serde_json::to_string(&m)?);
+    } else {
+        println!("{}", markdown(&[Row { name: m.config.clone(), metrics: Ok(m) }]));
+    }
+    Ok(())
+}
+
+/// One row of an ablation table.
+pub struct Row {
+    pub name: String,
+    pub metrics: Result<Metrics, String>,
+}
+
+const COLUMNS: [&str; 12] = ["eps1_cm", "eps2_px", "eps2_u_px", "abs_mean_cm", "abs_rmse_cm", "recall", "precision", "duplicates", "count_error", "ate_m", "solve_seconds", "eps1_pairs"];
+
+fn cells(m: &Metrics) -> [String; 12] {
+    let f = |v: f64, d: usize| if v.is_finite() { format!("{v:.d$}") } else { "–".into() };
+    [
+        f(m.eps1_cm, 2), f(m.eps2_px, 2), f(m.eps2_u_px, 2), f(m.abs_mean_cm, 2), f(m.abs_rmse_cm, 2), f(m.recall, 3), f(m.precision, 3),
+        f(m.duplicates, 3), f(m.count_error, 3), f(m.ate_m, 3), f(m.solve_seconds, 3), m.eps1_pairs.to_string(),
+    ]
+}
+
+pub fn markdown(rows: &[Row]) -> String {
+    let mut out = format!("| configuration | {} |\n|---|{}\n", COLUMNS.join(" | "), "---:|".repeat(COLUMNS.len()));
+    for r in rows {
+        match &r.metrics {
+            Ok(m) => out += &format!("| {} | {} |\n", r.name, cells(m).join(" | ")),
+            Err(e) => out += &format!("| {} | failed: {} |\n", r.name, e.replace('|', "/")),
+        }
+    }
+    out
+}
+
+pub fn csv(rows: &[Row]) -> String {
+    let mut out = format!("configuration,{},error\n", COLUMNS.join(","));
+    for r in rows {
+        match &r.metrics {
+            Ok(m) => out += &format!("{},{},\n", r.name, cells(m).join(",").replace('–', "")),
+            Err(e) => out += &format!("{},{}\"{}\"\n", r.name, ",".repeat(COLUMNS.len()), e.replace('"', "'")),
+        }
+    }
+    out
+}
+
+/// The ablation: paper, joint, and joint without each kind present in the graph.
+pub fn ablation_rows(file: &GraphFile, name: &str, truth: &Truth, kernels: &GraphSelection) -> Vec<Row> {
+    let present: BTreeSet<FactorKind> = file.factors.iter().filter_map(|r| FactorKind::from_name(&r.kind)).collect();
+    let mut configs: Vec<(String, Config, GraphSelection)> = vec![
+        ("paper".into(), Config::Paper, GraphSelection::default()),
+        ("joint".into(), Config::Joint, kernels.clone()),
+    ];
+    for kind in present {
+        let mut s = kernels.clone();
+        s.disabled.insert(kind);
+        configs.push((format!("joint − {}", kind.name()), Config::Joint, s));
+    }
+    configs
+        .into_iter()
+        .map(|(row, config, selection)| {
+            let metrics = run(file, name, config, &selection, &SolverOptions::default())
+                .map_err(|e| e.to_string())
+                .and_then(|map| evaluate(&map, file, truth).map_err(|e| e.to_string()));
+            Row { name: row, metrics }
+        })
+        .collect()
+}
+
+pub fn ablate_command(args: AblateArgs) -> anyhow::Result<()> {
+    let file = read_graph(&args.graph)?;
+    let truth = truth_beside(&args.graph, args.truth.as_deref())?;
+    let kernels = SelectionArgs { disable: Vec::new(), kernels: args.kernels.clone() }.selection()?;
+    let rows = ablation_rows(&file, &args.graph.to_string_lossy(), &truth, &kernels);
+    if let Some(path) = &args.csv {
+        crate::graph::io::write_atomically(path, csv(&rows).as_bytes()).with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    if args.json {
+        let json: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|r| match &r.metrics {
+                Ok(m) => {
+                    let mut v = serde_json::to_value(m).unwrap_or_default();
+                    v["name"] = r.name.clone().into();
+                    v
+                }
+                Err(e) => serde_json::json!({ "name": r.name, "error": e }),
+            })
+            .collect();
+        println!("{}", serde_json::Value::Array(json));
+    } else {
+        print!("{}", markdown(&rows));
+    }
+    Ok(())
+}

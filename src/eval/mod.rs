@@ -1,0 +1,238 @@
+//! Accuracy of a map against the truth of a simulated run (DESIGN.md "Metrics").
+//!
+//! Association: an estimated stalk takes the true stalk that most of its detections
+//! came from (ties to the lower ID); of several estimates with one label the one
+//! with most detections is the match, the rest are duplicates; estimates whose
+//! majority is "no stalk" are false positives. Then: ε1 (cm, the paper's metric
+//! error over consecutive matched true stalks of a row, along PCA lines of the
+//! estimated and true trajectories), ε2 (px, the paper's centroid re-projection
+//! error), absolute horizontal error (cm, no alignment), recall, precision,
+//! duplicates, count error and ATE (m, with and without SE(3) Umeyama alignment).
+
+pub mod alignment;
+
+use std::collections::BTreeMap;
+
+use nalgebra::{Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::graph::io::{GraphFile, Measurement};
+use crate::graph::{Key, Value, SE3};
+use crate::mapping::MapResult;
+use crate::sim::Truth;
+
+/// The metrics of one map; keys as the `eval --json` output.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    pub config: String,
+    pub eps1_cm: f64,
+    /// Consecutive matched pairs ε1 averages over.
+    pub eps1_pairs: usize,
+    pub eps2_px: f64,
+    /// ε2's horizontal part alone (px): across the stalk, where the detection
+    /// factor measures; the vertical part follows how much of the stalk is visible.
+    pub eps2_u_px: f64,
+    pub abs_mean_cm: f64,
+    pub abs_rmse_cm: f64,
+    pub recall: f64,
+    pub precision: f64,
+    pub duplicates: f64,
+    pub count_error: f64,
+    pub ate_m: f64,
+    pub ate_unaligned_m: f64,
+    pub solve_seconds: f64,
+    pub estimates: usize,
+    pub matched: usize,
+    pub true_seen: usize,
+}
+
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum EvalError {
+    #[error("truth and map disagree: {0}")]
+    Mismatch(String),
+}
+
+/// A line through `points` along their principal direction, oriented from the
+/// first point toward the last.
+struct Line {
+    origin: Vector3<f64>,
+    direction: Vector3<f64>,
+}
+
+impl Line {
+    fn fit(points: &[Vector3<f64>]) -> Option<Line> {
+        if points.len() < 2 {
+            return None;
+        }
+        let mean = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
+        let cov = points.iter().fold(nalgebra::Matrix3::zeros(), |acc, p| acc + (p - mean) * (p - mean).transpose());
+        let eig = cov.symmetric_eigen();
+        let (i, _) = eig.eigenvalues.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+        let mut direction: Vector3<f64> = eig.eigenvectors.column(i).into();
+        if direction.dot(&(points[points.len() - 1] - points[0])) < 0.0 {
+            direction = -direction;
+        }
+        Some(Line { origin: mean, direction })
+    }
+
+    fn along(&self, p: &Vector3<f64>) -> f64 {
+        self.direction.dot(&(p - self.origin))
+    }
+}
+
+fn rms(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    (values.iter().map(|v| v * v).sum::<f64>() / values.len() as f64).sqrt()
+}
+
+fn mean(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.iter().sum::<f64>() / values.len() as f64
+}
+
+/// Evaluates `map` (made from `graph`) against `truth`.
+pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Metrics, EvalError> {
+    let label_of = |det: usize| truth.detection_stalks.get(det).copied().flatten();
+    if let Some(bad) = map.stalks.iter().flat_map(|s| &s.detections).find(|d| **d >= truth.detection_stalks.len()) {
+        return Err(EvalError::Mismatch(format!("detection {bad} is not in the truth ({} detections)", truth.detection_stalks.len())));
+    }
+    // Association.
+    let labels: Vec<Option<u64>> = map
+        .stalks
+        .iter()
+        .map(|s| {
+            let mut votes: BTreeMap<Option<u64>, usize> = BTreeMap::new();
+            for d in &s.detections {
+                *votes.entry(label_of(*d)).or_default() += 1;
+            }
+            // Most votes; ties to the smaller label (None sorts first).
+            votes.iter().max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0))).and_then(|(l, _)| *l)
+        })
+        .collect();
+    let mut match_of: BTreeMap<u64, usize> = BTreeMap::new();
+    for (i, label) in labels.iter().enumerate() {
+        let Some(l) = label else { continue };
+        match match_of.get(l) {
+            Some(&j) if map.stalks[j].detections.len() >= map.stalks[i].detections.len() => {}
+            _ => {
+                match_of.insert(*l, i);
+            }
+        }
+    }
+    let labelled = labels.iter().filter(|l| l.is_some()).count();
+    let matched = match_of.len();
+    let duplicates = labelled - matched;
+
+    // True stalks seen in ≥ 2 frames.
+    let mut frames_of: BTreeMap<u64, std::collections::BTreeSet<usize>> = BTreeMap::new();
+    for r in &graph.factors {
+        if let Measurement::StalkDetection { detection, frame, .. } = r.measurement {
+            if let Some(l) = label_of(detection) {
+                frames_of.entry(l).or_default().insert(frame);
+            }
+        }
+    }
+    // Seen = in ≥ 2 keyframes among the graph's detections (tracks too short for
+    // the graph are not counted).
+    let seen: Vec<u64> = truth.stalks.iter().map(|s| s.id).filter(|id| frames_of.get(id).is_some_and(|f| f.len() >= 2)).collect();
+    let recall = if seen.is_empty() { f64::NAN } else { seen.iter().filter(|id| match_of.contains_key(id)).count() as f64 / seen.len() as f64 };
+    let estimates = map.stalks.len();
+    let ratio = |a: usize, b: usize| if b == 0 { f64::NAN } else { a as f64 / b as f64 };
+
+    // Trajectories.
+    let poses = map.pose_values();
+    let mut est_positions = Vec::new();
+    let mut true_positions = Vec::new();
+    for (i, t) in truth.trajectory.iter().enumerate() {
+        let (Some(Value::SE3(x)), Some(tx)) = (poses.value(crate::graph::key::X(i as u64).key()), t.to_se3()) else { continue };
+        est_positions.push(x.translation);
+        true_positions.push(tx.translation);
+    }
+    if est_positions.len() < 2 {
+        return Err(EvalError::Mismatch("fewer than two keyframes shared by the map and the truth".into()));
+    }
+    let ate_m = alignment::umeyama(&est_positions, &true_positions)
+        .map(|(r, t)| rms(&est_positions.iter().zip(&true_positions).map(|(e, g)| (r * e + t - g).norm()).collect::<Vec<_>>()))
+        .unwrap_or(f64::NAN);
+    let ate_unaligned_m = rms(&est_positions.iter().zip(&true_positions).map(|(e, g)| (e - g).norm()).collect::<Vec<_>>());
+
+    // ε1 over consecutive true stalks of each row.
+    let (Some(est_line), Some(true_line)) = (Line::fit(&est_positions), Line::fit(&true_positions)) else {
+        return Err(EvalError::Mismatch("the trajectory has no extent".into()));
+    };
+    let mut eps1 = Vec::new();
+    let mut rows: BTreeMap<i32, Vec<(f64, u64)>> = BTreeMap::new();
+    for s in &truth.stalks {
+        rows.entry(s.row).or_default().push((true_line.along(&s.ground_point), s.id));
+    }
+    for stalks in rows.values_mut() {
+        stalks.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for w in stalks.windows(2) {
+            let (Some(&a), Some(&b)) = (match_of.get(&w[0].1), match_of.get(&w[1].1)) else { continue };
+            let u = |i: usize| est_line.along(&Vector3::from(map.stalks[i].ground_point));
+            eps1.push(((u(b) - u(a)) - (w[1].0 - w[0].0)).abs());
+        }
+    }
+
+    // Absolute horizontal error.
+    let truth_by_id: BTreeMap<u64, Vector3<f64>> = truth.stalks.iter().map(|s| (s.id, s.ground_point)).collect();
+    let abs: Vec<f64> = match_of
+        .iter()
+        .filter_map(|(id, &i)| {
+            let t = truth_by_id.get(id)?;
+            let e = Vector3::from(map.stalks[i].ground_point);
+            Some(Vector2::new(e.x - t.x, e.y - t.y).norm())
+        })
+        .collect();
+
+    // ε2: each matched estimate's 3-D point into every frame of its track.
+    let boxes: BTreeMap<usize, (usize, usize, [f64; 4])> = graph
+        .factors
+        .iter()
+        .filter_map(|r| match r.measurement {
+            Measurement::StalkDetection { camera, frame, detection, bbox, .. } => Some((detection, (camera, frame, bbox))),
+            _ => None,
+        })
+        .collect();
+    let mut reproj = Vec::new();
+    let mut reproj_u = Vec::new();
+    for &i in match_of.values() {
+        let s = &map.stalks[i];
+        let point = Vector3::from(s.centroid);
+        for d in &s.detections {
+            let Some(&(camera, frame, bbox)) = boxes.get(d) else { continue };
+            let Some(Value::SE3(x)) = poses.value(Key::new('x', frame as u64)) else { continue };
+            let Some(cam) = graph.cameras.get(camera) else { continue };
+            let Some(body_from_camera) = cam.body_from_camera() else { continue };
+            let world_from_camera: SE3 = x.compose(&body_from_camera);
+            let Some(px) = cam.intrinsics.project(&world_from_camera.inverse().transform_point(&point)) else { continue };
+            let centre = Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]));
+            reproj.push((px - centre).norm());
+            reproj_u.push((px.x - centre.x).abs());
+        }
+    }
+
+    Ok(Metrics {
+        config: map.config.name().to_string(),
+        eps1_cm: 100.0 * mean(&eps1),
+        eps1_pairs: eps1.len(),
+        eps2_px: mean(&reproj),
+        eps2_u_px: mean(&reproj_u),
+        abs_mean_cm: 100.0 * mean(&abs),
+        abs_rmse_cm: 100.0 * rms(&abs),
+        recall,
+        precision: ratio(matched, estimates),
+        duplicates: ratio(duplicates, estimates),
+        count_error: if seen.is_empty() { f64::NAN } else { (estimates as f64 - seen.len() as f64) / seen.len() as f64 },
+        ate_m,
+        ate_unaligned_m,
+        solve_seconds: map.solve_seconds,
+        estimates,
+        matched,
+        true_seen: seen.len(),
+    })
+}

@@ -1,0 +1,274 @@
+//! Running a configuration on a graph file and the result file it writes.
+//!
+//! - `paper`: the ROW-SLAM estimator alone ([`crate::frontend::initializer`]).
+//! - `joint`: sparse LM over every selected factor from the graph's initial
+//!   values (the paper's estimate, as the builder wrote them).
+//!
+//! The result file (`OUT`, JSON, format `rowslam-result`) holds the configuration,
+//! the optimized poses and planes, every stalk (ground point, the 3-D point used for
+//! the re-projection error, its detections), the solve report and the cost per
+//! factor kind, in the same versioned family as the graph file.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::frontend::initializer::{self, InitError};
+use crate::graph::io::graph_file::{ValueRecord, VariableRecord};
+use crate::graph::io::{GraphFile, GraphFileError, GraphSelection, Measurement};
+use crate::graph::{FactorKind, Key, Value, Values};
+use crate::solvers::{optimize, SolverOptions};
+
+pub const RESULT_FORMAT: &str = "rowslam-result";
+pub const RESULT_VERSION: u32 = 1;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Config {
+    Paper,
+    Joint,
+}
+
+impl Config {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Config::Paper => "paper",
+            Config::Joint => "joint",
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum MapError {
+    #[error(transparent)]
+    File(#[from] GraphFileError),
+    #[error("paper estimator: {0}")]
+    Init(InitError),
+    #[error("solver: {0}")]
+    Solver(crate::solvers::SolverError),
+    #[error("{path}: {what}")]
+    Result { path: String, what: String },
+}
+
+// Written by hand, not `#[from]`: the message already carries the cause, and a
+// `source` would print it twice in an error chain.
+impl From<InitError> for MapError {
+    fn from(e: InitError) -> Self {
+        MapError::Init(e)
+    }
+}
+
+impl From<crate::solvers::SolverError> for MapError {
+    fn from(e: crate::solvers::SolverError) -> Self {
+        MapError::Solver(e)
+    }
+}
+
+/// One stalk of a map.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StalkEstimate {
+    pub key: String,
+    /// Graph-file camera index of its detections.
+    pub camera: usize,
+    /// Where its axis meets the ground (m, world).
+    pub ground_point: [f64; 3],
+    /// The 3-D point re-projected for ε2: the paper's mean ray ∩ corn-plane point,
+    /// or the joint's point on the stalk axis at that point's height.
+    pub centroid: [f64; 3],
+    pub detections: Vec<usize>,
+}
+
+/// How the solve went (the joint configuration only).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SolveSummary {
+    pub termination: String,
+    pub usable: bool,
+    pub iterations: usize,
+    pub initial_cost: f64,
+    pub final_cost: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MapResult {
+    pub format: String,
+    pub version: u32,
+    /// The graph file this came from, as given on the command line.
+    pub graph: String,
+    pub config: Config,
+    pub disabled: Vec<String>,
+    /// Kernel overrides as `kind=spec` (`none` for no kernel).
+    pub kernels: Vec<String>,
+    pub poses: Vec<VariableRecord>,
+    pub planes: Vec<VariableRecord>,
+    pub stalks: Vec<StalkEstimate>,
+    pub solve: Option<SolveSummary>,
+    /// Cost ½Σρ per factor kind at the result (selected factors).
+    pub cost_by_kind: BTreeMap<String, f64>,
+    pub solve_seconds: f64,
+}
+
+impl MapResult {
+    pub fn write(&self, path: &Path) -> std::io::Result<()> {
+        let text = serde_json::to_string(self).map_err(std::io::Error::other)?;
+        crate::graph::io::write_atomically(path, text.as_bytes())
+    }
+
+    pub fn read(path: &Path) -> Result<Self, MapError> {
+        let name = path.display().to_string();
+        let err = |what: String| MapError::Result { path: name.clone(), what };
+        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
+        let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(format!("not JSON: {e}")))?;
+        if value.get("format").and_then(|f| f.as_str()) != Some(RESULT_FORMAT) {
+            return Err(err(format!("not a rowslam result file (format is not '{RESULT_FORMAT}')")));
+        }
+        match value.get("version").and_then(|v| v.as_u64()) {
+            Some(v) if v <= RESULT_VERSION as u64 => {}
+            Some(v) => return Err(err(format!("result file version {v} is newer than this rowslam reads (up to {RESULT_VERSION})"))),
+            None => return Err(err("missing 'version'".into())),
+        }
+        serde_json::from_value(value).map_err(|e| err(e.to_string()))
+    }
+
+    /// Keyframe poses in key order.
+    pub fn pose_values(&self) -> Values {
+        records_to_values(&self.poses)
+    }
+
+    pub fn plane_values(&self) -> Values {
+        records_to_values(&self.planes)
+    }
+}
+
+fn records_to_values(records: &[VariableRecord]) -> Values {
+    let mut values = Values::new();
+    for r in records {
+        if let (Some(k), Some(v)) = (Key::parse(&r.key), r.value.to_value()) {
+            values.insert_value(k, v);
+        }
+    }
+    values
+}
+
+fn record(key: Key, value: &Value) -> Option<VariableRecord> {
+    Some(VariableRecord { key: key.to_string(), value: ValueRecord::from_value(value)? })
+}
+
+/// The ground-plane key of each stalk (the third key of its detections).
+fn stalk_ground_keys(file: &GraphFile) -> BTreeMap<Key, Key> {
+    let mut out = BTreeMap::new();
+    for r in &file.factors {
+        if let Measurement::StalkDetection { .. } = r.measurement {
+            if let (Some(s), Some(g)) = (r.keys.get(1).and_then(|k| Key::parse(k)), r.keys.get(2).and_then(|k| Key::parse(k))) {
+                out.entry(s).or_insert(g);
+            }
+        }
+    }
+    out
+}
+
+/// Runs `config` on a graph file.
+pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &GraphSelection, solver: &SolverOptions) -> Result<MapResult, MapError> {
+    let start = Instant::now();
+    let paper = initializer::paper_estimate(file)?;
+    let paper_seconds = start.elapsed().as_secs_f64();
+    let mut result = MapResult {
+        format: RESULT_FORMAT.into(),
+        version: RESULT_VERSION,
+        graph: graph_name.into(),
+        config,
+        disabled: selection.disabled.iter().map(|k| k.name().to_string()).collect(),
+        kernels: selection
+            .kernels
+            .iter()
+            .map(|(k, v)| format!("{}={}", k.name(), v.map_or("none".to_string(), |v| v.spec())))
+            .collect(),
+        poses: Vec::new(),
+        planes: Vec::new(),
+        stalks: Vec::new(),
+        solve: None,
+        cost_by_kind: BTreeMap::new(),
+        solve_seconds: 0.0,
+    };
+    match config {
+        Config::Paper => {
+            result.poses = paper.poses.iter().filter_map(|(k, x)| record(*k, &Value::SE3(*x))).collect();
+            result.stalks = paper
+                .stalks
+                .iter()
+                .map(|(k, s)| StalkEstimate {
+                    key: k.to_string(),
+                    camera: s.camera,
+                    ground_point: s.ground_point.into(),
+                    centroid: s.centroid.into(),
+                    detections: s.detections.clone(),
+                })
+                .collect();
+            result.solve_seconds = paper_seconds;
+        }
+        Config::Joint => {
+            let graph = file.to_graph(selection)?;
+            let all = file.values()?;
+            let in_graph: BTreeSet<Key> = graph.keys().into_iter().collect();
+            let mut initial = Values::new();
+            for (k, v) in all.iter().filter(|(k, _)| in_graph.contains(k)) {
+                initial.insert_value(k, *v);
+            }
+            let solution = optimize(&graph, &initial, &BTreeSet::new(), solver)?;
+            let report = &solution.report;
+            result.solve = Some(SolveSummary {
+                termination: report.termination.to_string(),
+                usable: report.is_usable(),
+                iterations: report.iterations,
+                initial_cost: report.initial_cost,
+                final_cost: report.final_cost,
+            });
+            result.solve_seconds = report.total_seconds;
+            if let Ok(costs) = graph.cost_by_kind(&solution.values) {
+                result.cost_by_kind = costs.into_iter().map(|(k, c)| (k.name().to_string(), c)).collect();
+            }
+            // Variables the selection left out keep their initial values.
+            let mut values = all.clone();
+            for (k, v) in solution.values.iter() {
+                values.insert_value(k, *v);
+            }
+            let ground_of = stalk_ground_keys(file);
+            for (k, v) in values.iter() {
+                match (k.letter(), v) {
+                    ('x', _) => result.poses.extend(record(k, v)),
+                    ('g' | 'p', _) => result.planes.extend(record(k, v)),
+                    ('s', Value::Point3(s)) => {
+                        let Some(p) = paper.stalks.get(&k) else { continue };
+                        // The point on the axis at the paper centroid's height.
+                        let ground = ground_of.get(&k).and_then(|g| values.value(*g));
+                        let centroid = match ground {
+                            Some(Value::Plane3(g)) => {
+                                let h = g.distance(&p.centroid) - g.distance(&p.ground_point);
+                                s + g.normal().vector() * h
+                            }
+                            _ => *s + (p.centroid - p.ground_point),
+                        };
+                        result.stalks.push(StalkEstimate {
+                            key: k.to_string(),
+                            camera: p.camera,
+                            ground_point: (*s).into(),
+                            centroid: centroid.into(),
+                            detections: p.detections.clone(),
+                        });
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    Ok(result)
+}
+
+/// Parses `--disable` names.
+pub fn parse_kinds(names: &[String]) -> Result<BTreeSet<FactorKind>, String> {
+    names
+        .iter()
+        .map(|n| FactorKind::from_name(n).ok_or_else(|| format!("unknown factor kind '{n}' (one of: {})", FactorKind::ALL.map(|k| k.name()).join(", "))))
+        .collect()
+}

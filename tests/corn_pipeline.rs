@@ -1,0 +1,132 @@
+//! The corn-row pipeline end to end on simulated runs, against their truth:
+//! simulate → build the graph → paper / joint → metrics; a row 500 m out; and the
+//! degenerate inputs, each a named error or a documented fallback.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use nalgebra::Vector3;
+use rowslam::eval::{evaluate, Metrics};
+use rowslam::frontend::builder::{build_graph, BuildError, BuilderOptions};
+use rowslam::frontend::initializer::InitError;
+use rowslam::graph::io::{GraphFile, GraphSelection};
+use rowslam::mapping::{run, Config, MapResult};
+use rowslam::sim::{simulate, Scenario, SimulatedRun};
+use rowslam::solvers::SolverOptions;
+
+fn sim(preset: &str, seed: u64, length: f64, sets: &[&str]) -> SimulatedRun {
+    let mut s = Scenario::preset(preset).unwrap();
+    s.set(&format!("run.length_m={length:?}")).unwrap();
+    for a in sets {
+        s.set(a).unwrap();
+    }
+    simulate(&s, seed).unwrap()
+}
+
+fn solve(file: &GraphFile, config: Config) -> MapResult {
+    run(file, "graph.json", config, &GraphSelection::default(), &SolverOptions::default()).unwrap()
+}
+
+fn both(run_: &SimulatedRun) -> (Metrics, Metrics, MapResult) {
+    let (file, _) = build_graph(&run_.measurements, &BuilderOptions::default()).unwrap();
+    let paper = solve(&file, Config::Paper);
+    let joint = solve(&file, Config::Joint);
+    assert!(joint.solve.as_ref().unwrap().usable, "{:?}", joint.solve);
+    (evaluate(&paper, &file, &run_.truth).unwrap(), evaluate(&joint, &file, &run_.truth).unwrap(), joint)
+}
+
+#[test]
+fn joint_beats_the_paper_estimator_against_the_truth() {
+    let r = sim("conventional", 3, 12.0, &[]);
+    let (paper, joint, _) = both(&r);
+    println!("paper {paper:?}\njoint {joint:?}");
+    assert!(joint.eps1_pairs > 20);
+    assert!(joint.abs_rmse_cm < 0.7 * paper.abs_rmse_cm, "abs RMSE joint {} vs paper {}", joint.abs_rmse_cm, paper.abs_rmse_cm);
+    assert!(joint.eps1_cm < paper.eps1_cm, "ε1 joint {} vs paper {}", joint.eps1_cm, paper.eps1_cm);
+    assert!(joint.recall > 0.8 && joint.precision > 0.7, "{joint:?}");
+    assert!(joint.ate_m < paper.ate_m);
+}
+
+#[test]
+fn the_consistent_preset_is_recovered_to_its_noise() {
+    let r = sim("consistent", 5, 10.0, &[]);
+    let (_, joint, _) = both(&r);
+    println!("{joint:?}");
+    // Nothing unmodelled: spacing along the row is right to millimetres, and the
+    // absolute error is the trajectory's (odometry between the headland fixes).
+    assert!(joint.eps1_cm < 0.5, "{joint:?}");
+    assert!(joint.ate_unaligned_m < 0.03, "{joint:?}");
+    assert!(joint.abs_rmse_cm < 100.0 * joint.ate_unaligned_m + 1.0, "{joint:?}");
+    // The box centres scatter by σ = 3 px about the axis; horizontally the fit sees that.
+    assert!(joint.eps2_u_px < 6.0, "{joint:?}");
+    assert!(joint.recall > 0.95 && joint.precision > 0.95, "{joint:?}");
+}
+
+#[test]
+fn a_row_500_m_out_solves_to_the_same_stalks() {
+    let at_origin = sim("conventional", 7, 6.0, &[]);
+    let far = sim("conventional", 7, 6.0, &["run.offset=[500.0, 0.0, 0.0]"]);
+    let (_, _, a) = both(&at_origin);
+    let (_, _, b) = both(&far);
+    assert_eq!(a.stalks.len(), b.stalks.len());
+    let worst = a
+        .stalks
+        .iter()
+        .zip(&b.stalks)
+        .map(|(p, q)| (Vector3::from(q.ground_point) - Vector3::new(500.0, 0.0, 0.0) - Vector3::from(p.ground_point)).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "largest difference {worst:e} m");
+}
+
+#[test]
+fn building_is_deterministic() {
+    let r = sim("organic", 2, 5.0, &[]);
+    let (a, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
+    let (b, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
+    assert_eq!(serde_json::to_string(&a).unwrap(), serde_json::to_string(&b).unwrap());
+}
+
+#[test]
+fn degenerate_inputs_are_named_errors_or_documented_fallbacks() {
+    let r = sim("conventional", 4, 5.0, &[]);
+    let opts = BuilderOptions::default();
+
+    // NaN in odometry.
+    let mut m = r.measurements.clone();
+    m.odometry[3].relative.translation[0] = f64::NAN;
+    let e = build_graph(&m, &opts).unwrap_err();
+    assert!(matches!(e, BuildError::BadOdometry { index: 3, .. }), "{e}");
+
+    // A plane with no observations at all.
+    let mut m = r.measurements.clone();
+    m.ground_planes.clear();
+    let e = build_graph(&m, &opts).unwrap_err();
+    assert!(matches!(e, BuildError::Init(InitError::NoGround)), "{e}");
+    let mut m = r.measurements.clone();
+    m.matches.clear();
+    let e = build_graph(&m, &opts).unwrap_err();
+    assert!(matches!(e, BuildError::Init(InitError::NoPlaneDistance(_))), "{e}");
+
+    // Ground observations on only a few keyframes: the others take the nearest.
+    let mut m = r.measurements.clone();
+    m.ground_planes.retain(|o| o.keyframe % 10 == 0);
+    let (file, _) = build_graph(&m, &opts).unwrap();
+    assert!(solve(&file, Config::Joint).solve.unwrap().usable);
+
+    // A stalk seen once: its track is left out of the graph, counted in the report.
+    let mut m = r.measurements.clone();
+    let first = m.detections[0];
+    m.detections.retain(|d| d.track != first.track || d.id == first.id);
+    let (file, report) = build_graph(&m, &opts).unwrap();
+    assert!(report.short_tracks_dropped >= 1);
+    let paper = solve(&file, Config::Paper);
+    assert!(paper.stalks.iter().all(|s| !s.detections.contains(&first.id)));
+
+    // The rover standing still: no SfM pair has the baseline, so the distance is
+    // missing and the error says so.
+    let mut m = r.measurements.clone();
+    for f in &mut m.matches {
+        f.frame_b = f.frame_a;
+    }
+    let e = build_graph(&m, &opts).unwrap_err();
+    assert!(matches!(e, BuildError::Init(InitError::NoPlaneDistance(_))), "{e}");
+}
