@@ -24,6 +24,9 @@ use crate::solvers::{optimize, SolverOptions};
 pub const RESULT_FORMAT: &str = "rowslam-result";
 pub const RESULT_VERSION: u32 = 1;
 
+/// How many plane-factor σ off its corn plane an estimate may sit and still be a stalk.
+pub const REJECT_SIGMAS: f64 = 3.0;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Config {
@@ -103,6 +106,11 @@ pub struct MapResult {
     pub poses: Vec<VariableRecord>,
     pub planes: Vec<VariableRecord>,
     pub stalks: Vec<StalkEstimate>,
+    /// Joint only: estimates left out of the map because they sit farther than
+    /// `REJECT_SIGMAS` σ from their corn plane after the solve (weed stems, which
+    /// grow between the rows; a stalk's lateral scatter is the plane factor's σ).
+    #[serde(default)]
+    pub rejected: Vec<StalkEstimate>,
     pub solve: Option<SolveSummary>,
     /// Cost ½Σρ per factor kind at the result (selected factors).
     pub cost_by_kind: BTreeMap<String, f64>,
@@ -168,6 +176,20 @@ fn stalk_ground_keys(file: &GraphFile) -> BTreeMap<Key, Key> {
     out
 }
 
+/// The corn-plane key and σ of each stalk's stalk-on-plane factor.
+fn stalk_plane_keys(file: &GraphFile) -> BTreeMap<Key, (Key, f64)> {
+    let mut out = BTreeMap::new();
+    for r in &file.factors {
+        if r.kind != FactorKind::StalkOnPlane.name() {
+            continue;
+        }
+        if let (Some(s), Some(p), Some(sigma)) = (r.keys.first().and_then(|k| Key::parse(k)), r.keys.get(1).and_then(|k| Key::parse(k)), r.sigmas.first()) {
+            out.entry(s).or_insert((p, *sigma));
+        }
+    }
+    out
+}
+
 /// Runs `config` on a graph file.
 pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &GraphSelection, solver: &SolverOptions) -> Result<MapResult, MapError> {
     let start = Instant::now();
@@ -187,6 +209,7 @@ pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &Graph
         poses: Vec::new(),
         planes: Vec::new(),
         stalks: Vec::new(),
+        rejected: Vec::new(),
         solve: None,
         cost_by_kind: BTreeMap::new(),
         solve_seconds: 0.0,
@@ -234,6 +257,7 @@ pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &Graph
                 values.insert_value(k, *v);
             }
             let ground_of = stalk_ground_keys(file);
+            let plane_of = stalk_plane_keys(file);
             for (k, v) in values.iter() {
                 match (k.letter(), v) {
                     ('x', _) => result.poses.extend(record(k, v)),
@@ -249,13 +273,22 @@ pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &Graph
                             }
                             _ => *s + (p.centroid - p.ground_point),
                         };
-                        result.stalks.push(StalkEstimate {
+                        let estimate = StalkEstimate {
                             key: k.to_string(),
                             camera: p.camera,
                             ground_point: (*s).into(),
                             centroid: centroid.into(),
                             detections: p.detections.clone(),
+                        };
+                        let off_plane = plane_of.get(&k).and_then(|(pk, sigma)| match values.value(*pk) {
+                            Some(Value::Plane3(plane)) => Some(plane.distance(s).abs() / sigma),
+                            _ => None,
                         });
+                        if off_plane.is_some_and(|z| z > REJECT_SIGMAS) {
+                            result.rejected.push(estimate);
+                        } else {
+                            result.stalks.push(estimate);
+                        }
                     }
                     _ => {}
                 }
