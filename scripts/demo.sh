@@ -1,12 +1,23 @@
 #!/usr/bin/env bash
-# The main job on the shipped data: optimize the real pose graphs in
-# datasets/posegraph from their own guess and from the chordal start, and print
-# the final costs next to GTSAM 4.3's (datasets/posegraph/reference_costs.json).
+# The main job on the shipped data.
+# 1. The corn row in datasets/field/conventional-10m (a simulated 10 m run; its
+#    README line says how to regenerate it): the paper's estimator and the joint
+#    optimizer, and their accuracy against the run's truth.
+# 2. The real pose graphs in datasets/posegraph, from their own guess and from the
+#    chordal start, final costs beside GTSAM 4.3's.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=$(scripts/build.sh)
 out=${OUT:-out/demo}
 mkdir -p "$out"
+run=datasets/field/conventional-10m
+echo "== corn row $run: paper vs joint (metrics against $run/truth.json)"
+for config in paper joint; do
+    "$bin" optimize "$run/graph.json" --config "$config" -o "$out/$config.result.json"
+done
+"$bin" eval "$out/paper.result.json" "$out/joint.result.json"
+echo
+echo "== pose graphs in datasets/posegraph"
 printf '%-18s %-8s %16s %16s %6s %9s\n' file init final_cost gtsam_lm iters seconds
 for f in datasets/posegraph/*.g2o; do
     name=$(basename "$f")
@@ -19,4 +30,4 @@ print("%-18s %-8s %16.9f %16.9f %6d %9.3f" % (sys.argv[2], sys.argv[3], r["final
 PY
     done
 done
-echo "optimized graphs written to $out/"
+echo "results written to $out/"

@@ -23,6 +23,7 @@ pub mod eval;
 pub mod frontend;
 pub mod graph;
 pub mod mapping;
+pub mod run_folder;
 pub mod sim;
 pub mod solvers;
 

@@ -130,3 +130,33 @@ fn degenerate_inputs_are_named_errors_or_documented_fallbacks() {
     let e = build_graph(&m, &opts).unwrap_err();
     assert!(matches!(e, BuildError::Init(InitError::NoPlaneDistance(_))), "{e}");
 }
+
+/// The shipped run is what its documented command makes, byte for byte.
+#[test]
+fn the_shipped_run_regenerates_byte_for_byte() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/field/conventional-10m");
+    let mut scenario = Scenario::preset("conventional").unwrap();
+    scenario.set("run.length_m=10.0").unwrap();
+    let folder = rowslam::run_folder::RunFolder::simulate(&scenario, 1, 5.0).unwrap();
+    for (name, bytes) in &folder.files {
+        let shipped = std::fs::read(dir.join(name)).unwrap();
+        assert!(shipped == *bytes, "{name} differs from `rowslam simulate --preset conventional --seed 1 --length-m 10`");
+    }
+}
+
+#[test]
+fn an_existing_run_folder_is_kept_unless_forced() {
+    let dir = std::env::temp_dir().join(format!("rowslam-run-folder-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut scenario = Scenario::preset("consistent").unwrap();
+    scenario.set("run.length_m=2.0").unwrap();
+    let folder = rowslam::run_folder::RunFolder::simulate(&scenario, 1, 5.0).unwrap();
+    folder.write(&dir, false).unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let e = folder.write(&dir, false).unwrap_err().to_string();
+    assert!(e.contains("exists") && e.contains("--force"), "{e}");
+    assert_eq!(std::fs::read_to_string(dir.join("notes.txt")).unwrap(), "mine");
+    folder.write(&dir, true).unwrap();
+    assert!(dir.join("graph.json").exists() && !dir.join("notes.txt").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

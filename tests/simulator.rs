@@ -624,3 +624,14 @@ fn presets_differ_where_they_say() {
         .to_string()
         .contains("conventional"));
 }
+
+#[test]
+fn the_documented_scenario_file_is_the_conventional_preset() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("datasets/scenarios/conventional.toml");
+    let documented = Scenario::from_toml_file(&path).unwrap();
+    assert_eq!(documented, preset("conventional"));
+    // Every key written out, not left to the preset: the raw table is the whole preset.
+    let raw: toml::Table = std::fs::read_to_string(&path).unwrap().parse().unwrap();
+    assert_eq!(raw, toml::Table::try_from(preset("conventional")).unwrap());
+}

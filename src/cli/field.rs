@@ -7,11 +7,11 @@ use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 
 use crate::eval::{evaluate, Metrics};
-use crate::frontend::builder::{build_graph, BuilderOptions};
 use crate::graph::io::{GraphFile, GraphSelection};
 use crate::graph::{FactorKind, RobustKernel};
 use crate::mapping::{parse_kinds, run, Config, MapResult};
-use crate::sim::{simulate, Scenario, Truth};
+use crate::run_folder::RunFolder;
+use crate::sim::{Scenario, Truth};
 use crate::solvers::SolverOptions;
 
 #[derive(Args)]
@@ -94,8 +94,9 @@ pub struct OptimizeArgs {
 
 #[derive(Args)]
 pub struct EvalArgs {
-    /// A result file written by `optimize`.
-    result: PathBuf,
+    /// Result files written by `optimize` (one table row each).
+    #[arg(required = true)]
+    results: Vec<PathBuf>,
     /// The truth (default: truth.json beside the graph).
     #[arg(long)]
     truth: Option<PathBuf>,
@@ -130,32 +131,6 @@ fn parse_offset(text: &str) -> anyhow::Result<[f64; 3]> {
     }
 }
 
-/// Writes the files of a run folder into a fresh sibling folder, then moves it in
-/// place, so an existing run is never left half-overwritten.
-fn write_run_folder(dir: &Path, files: &[(&str, Vec<u8>)], force: bool) -> anyhow::Result<()> {
-    if dir.exists() && !force {
-        bail!("{}: exists; pass --force to replace it", dir.display());
-    }
-    let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create", parent.display()))?;
-    let name = dir.file_name().context("the run folder needs a name")?.to_string_lossy().to_string();
-    let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&staging);
-    std::fs::create_dir_all(&staging).with_context(|| format!("{}: cannot create", staging.display()))?;
-    for (file, bytes) in files {
-        std::fs::write(staging.join(file), bytes).with_context(|| format!("{}: cannot write {file}", staging.display()))?;
-    }
-    if dir.exists() {
-        let old = parent.join(format!(".{name}.old-{}", std::process::id()));
-        std::fs::rename(dir, &old).with_context(|| format!("{}: cannot move aside", dir.display()))?;
-        std::fs::rename(&staging, dir).with_context(|| format!("{}: cannot move into place", dir.display()))?;
-        std::fs::remove_dir_all(&old).with_context(|| format!("{}: cannot remove", old.display()))?;
-    } else {
-        std::fs::rename(&staging, dir).with_context(|| format!("{}: cannot move into place", dir.display()))?;
-    }
-    Ok(())
-}
-
 pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
     let mut scenario = match (&args.preset, &args.scenario) {
         (_, Some(path)) => Scenario::from_toml_file(path)?,
@@ -172,16 +147,9 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
         let [x, y, z] = parse_offset(o)?;
         scenario.set(&format!("run.offset=[{x:?}, {y:?}, {z:?}]"))?;
     }
-    scenario.validate()?;
-    let run = simulate(&scenario, args.seed)?;
-    let options = BuilderOptions { segment_m: args.segment_m, row_spacing_m: Some(run.truth.row_spacing_m), ..Default::default() };
-    let (graph, report) = build_graph(&run.measurements, &options)?;
-    let files = [
-        ("scenario.toml", run.scenario.to_toml().into_bytes()),
-        ("truth.json", serde_json::to_vec(&run.truth)?),
-        ("graph.json", serde_json::to_vec(&graph)?),
-    ];
-    write_run_folder(&args.output, &files, args.force)?;
+    let folder = RunFolder::simulate(&scenario, args.seed, args.segment_m)?;
+    folder.write(&args.output, args.force)?;
+    let (run, report) = (&folder.run, &folder.report);
     if args.json {
         println!("{}", serde_json::json!({ "run": args.output, "seed": args.seed, "build": report }));
     } else {
@@ -243,15 +211,21 @@ fn graph_of(result_path: &Path, result: &MapResult) -> anyhow::Result<PathBuf> {
 }
 
 pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
-    let result = MapResult::read(&args.result)?;
-    let graph_path = graph_of(&args.result, &result)?;
-    let graph = read_graph(&graph_path)?;
-    let truth = truth_beside(&graph_path, args.truth.as_deref())?;
-    let m = evaluate(&result, &graph, &truth).with_context(|| format!("{}", args.result.display()))?;
-    if args.json {
-        println!("{}", serde_json::to_string(&m)?);
-    } else {
-        println!("{}", markdown(&[Row { name: m.config.clone(), metrics: Ok(m) }]));
+    let mut rows = Vec::new();
+    for path in &args.results {
+        let result = MapResult::read(path)?;
+        let graph_path = graph_of(path, &result)?;
+        let graph = read_graph(&graph_path)?;
+        let truth = truth_beside(&graph_path, args.truth.as_deref())?;
+        let m = evaluate(&result, &graph, &truth).with_context(|| format!("{}", path.display()))?;
+        if args.json {
+            // One JSON object per result, one per line.
+            println!("{}", serde_json::to_string(&m)?);
+        }
+        rows.push(Row { name: m.config.clone(), metrics: Ok(m) });
+    }
+    if !args.json {
+        print!("{}", markdown(&rows));
     }
     Ok(())
 }
