@@ -2,9 +2,9 @@
 //!
 //! - `conventional`: the defaults of [`Scenario`] — few weeds, 12 % misses, 5 % weed
 //!   tracks and 5 % mis-associated boxes, leaf occlusion, 1.5 % odometry scale error.
-//! - `organic`: heavy weeds (8 stems/m), 25 % weed-stem detections, 15 %
-//!   mis-associated boxes, 18 % misses, more and larger occlusions, 15 % match
-//!   outliers.
+//! - `organic`: heavy weeds (8 stems/m), 25 % weed-stem detections, 30 %
+//!   mis-associated boxes, 18 % misses, more and larger occlusions, 30 % match
+//!   outliers (calibrated to the paper's organic ε1, see `organic`).
 //! - `windy`: the conventional field with stalks swaying 2° (weeds 4°) over 1.5 s,
 //!   5 px edge jitter, 15 % misses, 10 % match outliers and 20 % moving-leaf matches.
 //! - `consistent`: nothing the backend does not model, every noise drawn from the
