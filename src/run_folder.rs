@@ -21,7 +21,11 @@ impl RunFolder {
     pub fn simulate(scenario: &Scenario, seed: u64, segment_m: f64) -> anyhow::Result<RunFolder> {
         scenario.validate()?;
         let run = simulate(scenario, seed)?;
-        let options = BuilderOptions { segment_m, row_spacing_m: Some(run.truth.row_spacing_m), ..Default::default() };
+        let options = BuilderOptions {
+            segment_m,
+            row_spacing_m: Some(run.truth.row_spacing_m),
+            ..Default::default()
+        };
         let (graph, report) = build_graph(&run.measurements, &options)?;
         let files = vec![
             ("scenario.toml", run.scenario.to_toml().into_bytes()),
@@ -43,23 +47,36 @@ fn write_folder(dir: &Path, files: &[(&str, Vec<u8>)], force: bool) -> anyhow::R
     if dir.exists() && !force {
         bail!("{}: exists; pass --force to replace it", dir.display());
     }
-    let parent = dir.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create", parent.display()))?;
-    let name = dir.file_name().context("the run folder needs a name")?.to_string_lossy().to_string();
+    let parent = dir
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent)
+        .with_context(|| format!("{}: cannot create", parent.display()))?;
+    let name = dir
+        .file_name()
+        .context("the run folder needs a name")?
+        .to_string_lossy()
+        .to_string();
     let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&staging);
-    std::fs::create_dir_all(&staging).with_context(|| format!("{}: cannot create", staging.display()))?;
+    std::fs::create_dir_all(&staging)
+        .with_context(|| format!("{}: cannot create", staging.display()))?;
     for (file, bytes) in files {
-        std::fs::write(staging.join(file), bytes).with_context(|| format!("{}: cannot write {file}", staging.display()))?;
+        std::fs::write(staging.join(file), bytes)
+            .with_context(|| format!("{}: cannot write {file}", staging.display()))?;
     }
     if dir.exists() {
         let old = parent.join(format!(".{name}.old-{}", std::process::id()));
-        std::fs::rename(dir, &old).with_context(|| format!("{}: cannot move aside", dir.display()))?;
-        std::fs::rename(&staging, dir).with_context(|| format!("{}: cannot move into place", dir.display()))?;
-        std::fs::remove_dir_all(&old).with_context(|| format!("{}: cannot remove", old.display()))?;
+        std::fs::rename(dir, &old)
+            .with_context(|| format!("{}: cannot move aside", dir.display()))?;
+        std::fs::rename(&staging, dir)
+            .with_context(|| format!("{}: cannot move into place", dir.display()))?;
+        std::fs::remove_dir_all(&old)
+            .with_context(|| format!("{}: cannot remove", old.display()))?;
     } else {
-        std::fs::rename(&staging, dir).with_context(|| format!("{}: cannot move into place", dir.display()))?;
+        std::fs::rename(&staging, dir)
+            .with_context(|| format!("{}: cannot move into place", dir.display()))?;
     }
     Ok(())
 }
-

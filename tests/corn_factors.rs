@@ -9,13 +9,16 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rowslam::frontend::camera::mount;
 use rowslam::graph::factors::{
-    CornLineFactor, GnssFactor, GroundPlaneFactor, ParallelPlanesFactor,
-    PerpendicularPlanesFactor, Pinhole, PlaneDistanceFactor, PointOnPlaneFactor,
-    StalkDetectionFactor,
+    CornLineFactor, GnssFactor, GroundPlaneFactor, ParallelPlanesFactor, PerpendicularPlanesFactor,
+    Pinhole, PlaneDistanceFactor, PointOnPlaneFactor, StalkDetectionFactor,
 };
 use rowslam::graph::key::{G, P, S, X};
-use rowslam::graph::testing::{analytic_jacobian, assert_whitened_jacobian_matches, numerical_jacobian};
-use rowslam::graph::{Factor, FactorGraph, FactorKind, NoiseModel, Plane3, RobustKernel, Unit3, Value, SE3, SO3};
+use rowslam::graph::testing::{
+    analytic_jacobian, assert_whitened_jacobian_matches, numerical_jacobian,
+};
+use rowslam::graph::{
+    Factor, FactorGraph, FactorKind, NoiseModel, Plane3, RobustKernel, Unit3, Value, SE3, SO3,
+};
 
 fn small(rng: &mut ChaCha8Rng, scale: f64) -> Vector3<f64> {
     Vector3::new(
@@ -27,7 +30,10 @@ fn small(rng: &mut ChaCha8Rng, scale: f64) -> Vector3<f64> {
 
 /// A rover pose in a row `far` metres out, tilted and turned a little.
 fn body_pose(rng: &mut ChaCha8Rng, far: f64) -> SE3 {
-    SE3::new(SO3::exp(&small(rng, 0.2)), Vector3::new(far, 0.0, 0.1) + small(rng, 1.0))
+    SE3::new(
+        SO3::exp(&small(rng, 0.2)),
+        Vector3::new(far, 0.0, 0.1) + small(rng, 1.0),
+    )
 }
 
 fn plane(rng: &mut ChaCha8Rng, normal: Vector3<f64>, through: Vector3<f64>) -> Plane3 {
@@ -40,7 +46,12 @@ fn side_camera() -> SE3 {
 }
 
 fn front_camera() -> SE3 {
-    mount(Vector3::new(0.3, 0.0, 0.25), Vector3::new(1.0, 0.0, -0.3), Vector3::z()).unwrap()
+    mount(
+        Vector3::new(0.3, 0.0, 0.25),
+        Vector3::new(1.0, 0.0, -0.3),
+        Vector3::z(),
+    )
+    .unwrap()
 }
 
 fn check<F: Factor + Clone + 'static>(factor: &F, values: &[Value]) {
@@ -48,11 +59,19 @@ fn check<F: Factor + Clone + 'static>(factor: &F, values: &[Value]) {
     assert!(r.norm() > 1e-9, "residual ~0 at the test point");
     let num = numerical_jacobian(factor, values, 1e-6);
     let err = (&j - &num).amax() / (1.0 + num.amax());
-    assert!(err < 1e-6, "{factor:?}: Jacobian error {err:e}\nanalytic {j}\nnumerical {num}");
+    assert!(
+        err < 1e-6,
+        "{factor:?}: Jacobian error {err:e}\nanalytic {j}\nnumerical {num}"
+    );
     // Whitened and robust-weighted: Cauchy with a scale below ‖r‖ so it bites.
     let mut graph = FactorGraph::new();
     let noise = NoiseModel::isotropic(factor.residual_dim(), 0.7).unwrap();
-    graph.add(factor.clone(), noise, Some(RobustKernel::Cauchy(0.5)), FactorKind::StalkDetection);
+    graph.add(
+        factor.clone(),
+        noise,
+        Some(RobustKernel::Cauchy(0.5)),
+        FactorKind::StalkDetection,
+    );
     assert_whitened_jacobian_matches(&graph.entries()[0], values, 1e-5);
 }
 
@@ -80,7 +99,13 @@ fn ground_plane_prediction_is_the_plane_in_camera_coordinates() {
     let mut rng = ChaCha8Rng::seed_from_u64(12);
     let x = body_pose(&mut rng, 500.0);
     let ground = plane(&mut rng, Vector3::z(), Vector3::new(500.0, 0.0, 0.0));
-    let f = GroundPlaneFactor::new(X(0), G(0), front_camera(), Unit3::new(Vector3::z()).unwrap(), 0.0);
+    let f = GroundPlaneFactor::new(
+        X(0),
+        G(0),
+        front_camera(),
+        Unit3::new(Vector3::z()).unwrap(),
+        0.0,
+    );
     let (n_c, d_c) = f.predict(&x, &ground);
     let world_from_cam = x.compose(&front_camera());
     // Points of the plane, mapped into the camera, satisfy n_c·p + d_c = 0.
@@ -97,7 +122,12 @@ fn ground_plane_prediction_is_the_plane_in_camera_coordinates() {
 #[test]
 fn stalk_detection_jacobian_matches_numerical_and_is_zero_on_the_axis() {
     let mut rng = ChaCha8Rng::seed_from_u64(13);
-    let k = Pinhole { fx: 615.0, fy: 615.0, cx: 320.0, cy: 240.0 };
+    let k = Pinhole {
+        fx: 615.0,
+        fy: 615.0,
+        cx: 320.0,
+        cy: 240.0,
+    };
     for case in 0..100 {
         let far = if case % 2 == 0 { 0.0 } else { 500.0 };
         let x = body_pose(&mut rng, far);
@@ -105,22 +135,38 @@ fn stalk_detection_jacobian_matches_numerical_and_is_zero_on_the_axis() {
         // A stalk in view of the side camera, ~0.35 m away.
         let cam = x.compose(&side_camera());
         let s = cam.transform_point(&Vector3::new(rng.random_range(-0.15..0.15), 0.1, 0.35));
-        let pixel = Vector2::new(rng.random_range(100.0..540.0), rng.random_range(50.0..430.0));
+        let pixel = Vector2::new(
+            rng.random_range(100.0..540.0),
+            rng.random_range(50.0..430.0),
+        );
         let f = StalkDetectionFactor::new(X(case), S(case), G(0), side_camera(), k, pixel);
-        check(&f, &[Value::SE3(x), Value::Point3(s), Value::Plane3(ground)]);
+        check(
+            &f,
+            &[Value::SE3(x), Value::Point3(s), Value::Plane3(ground)],
+        );
 
         // The projection of any point of the axis has residual 0; a pixel shifted
         // perpendicular to the image line by δ has |r| = δ.
         let up = ground.normal().vector();
         let on_axis = cam.inverse().transform_point(&(s + up * 0.12));
-        let px = Vector2::new(k.fx * on_axis.x / on_axis.z + k.cx, k.fy * on_axis.y / on_axis.z + k.cy);
+        let px = Vector2::new(
+            k.fx * on_axis.x / on_axis.z + k.cx,
+            k.fy * on_axis.y / on_axis.z + k.cy,
+        );
         let r_at = |pixel: Vector2<f64>| {
             let f = StalkDetectionFactor::new(X(0), S(0), G(0), side_camera(), k, pixel);
-            analytic_jacobian(&f, &[Value::SE3(x), Value::Point3(s), Value::Plane3(ground)]).0[0]
+            analytic_jacobian(
+                &f,
+                &[Value::SE3(x), Value::Point3(s), Value::Plane3(ground)],
+            )
+            .0[0]
         };
         assert!(r_at(px).abs() < 1e-8);
         let above = cam.inverse().transform_point(&(s + up * 0.3));
-        let px2 = Vector2::new(k.fx * above.x / above.z + k.cx, k.fy * above.y / above.z + k.cy);
+        let px2 = Vector2::new(
+            k.fx * above.x / above.z + k.cx,
+            k.fy * above.y / above.z + k.cy,
+        );
         let along = (px2 - px).normalize();
         let perp = Vector2::new(-along.y, along.x);
         assert!((r_at(px + perp * 3.0).abs() - 3.0).abs() < 1e-8);
@@ -136,8 +182,14 @@ fn plane_relation_jacobians_match_numerical() {
         let right = plane(&mut rng, Vector3::y(), Vector3::new(far, -0.38, 0.0));
         let left = plane(&mut rng, Vector3::y(), Vector3::new(far + 3.0, 0.38, 0.0));
         let s = Vector3::new(far, -0.38, 0.0) + small(&mut rng, 0.1);
-        check(&PointOnPlaneFactor::new(S(0), P(0)), &[Value::Point3(s), Value::Plane3(right)]);
-        check(&PerpendicularPlanesFactor::new(P(0), G(0)), &[Value::Plane3(right), Value::Plane3(ground)]);
+        check(
+            &PointOnPlaneFactor::new(S(0), P(0)),
+            &[Value::Point3(s), Value::Plane3(right)],
+        );
+        check(
+            &PerpendicularPlanesFactor::new(P(0), G(0)),
+            &[Value::Plane3(right), Value::Plane3(ground)],
+        );
         let c = Vector3::new(far + 1.5, 0.0, 0.0);
         let f = ParallelPlanesFactor::new(P(1), P(0), c, -0.76);
         check(&f, &[Value::Plane3(left), Value::Plane3(right)]);
@@ -161,7 +213,11 @@ fn gnss_jacobian_matches_numerical() {
     for case in 0..50 {
         let far = if case % 2 == 0 { 0.0 } else { 500.0 };
         let x = body_pose(&mut rng, far);
-        let f = GnssFactor::new(X(0), Vector3::new(-0.1, 0.0, 0.5), Vector3::new(far, 0.2, 0.6));
+        let f = GnssFactor::new(
+            X(0),
+            Vector3::new(-0.1, 0.0, 0.5),
+            Vector3::new(far, 0.2, 0.6),
+        );
         check(&f, &[Value::SE3(x)]);
     }
 }

@@ -23,7 +23,14 @@ fn sim(preset: &str, seed: u64, length: f64, sets: &[&str]) -> SimulatedRun {
 }
 
 fn solve(file: &GraphFile, config: Config) -> MapResult {
-    run(file, "graph.json", config, &GraphSelection::default(), &SolverOptions::default()).unwrap()
+    run(
+        file,
+        "graph.json",
+        config,
+        &GraphSelection::default(),
+        &SolverOptions::default(),
+    )
+    .unwrap()
 }
 
 fn both(run_: &SimulatedRun) -> (Metrics, Metrics, MapResult) {
@@ -31,7 +38,11 @@ fn both(run_: &SimulatedRun) -> (Metrics, Metrics, MapResult) {
     let paper = solve(&file, Config::Paper);
     let joint = solve(&file, Config::Joint);
     assert!(joint.solve.as_ref().unwrap().usable, "{:?}", joint.solve);
-    (evaluate(&paper, &file, &run_.truth).unwrap(), evaluate(&joint, &file, &run_.truth).unwrap(), joint)
+    (
+        evaluate(&paper, &file, &run_.truth).unwrap(),
+        evaluate(&joint, &file, &run_.truth).unwrap(),
+        joint,
+    )
 }
 
 #[test]
@@ -40,8 +51,18 @@ fn joint_beats_the_paper_estimator_against_the_truth() {
     let (paper, joint, _) = both(&r);
     println!("paper {paper:?}\njoint {joint:?}");
     assert!(joint.eps1_pairs > 20);
-    assert!(joint.abs_rmse_cm < 0.7 * paper.abs_rmse_cm, "abs RMSE joint {} vs paper {}", joint.abs_rmse_cm, paper.abs_rmse_cm);
-    assert!(joint.eps1_cm < paper.eps1_cm, "ε1 joint {} vs paper {}", joint.eps1_cm, paper.eps1_cm);
+    assert!(
+        joint.abs_rmse_cm < 0.7 * paper.abs_rmse_cm,
+        "abs RMSE joint {} vs paper {}",
+        joint.abs_rmse_cm,
+        paper.abs_rmse_cm
+    );
+    assert!(
+        joint.eps1_cm < paper.eps1_cm,
+        "ε1 joint {} vs paper {}",
+        joint.eps1_cm,
+        paper.eps1_cm
+    );
     assert!(joint.recall > 0.8 && joint.precision > 0.7, "{joint:?}");
     assert!(joint.ate_m < paper.ate_m);
 }
@@ -55,7 +76,10 @@ fn the_consistent_preset_is_recovered_to_its_noise() {
     // absolute error is the trajectory's (odometry between the headland fixes).
     assert!(joint.eps1_cm < 0.5, "{joint:?}");
     assert!(joint.ate_unaligned_m < 0.03, "{joint:?}");
-    assert!(joint.abs_rmse_cm < 100.0 * joint.ate_unaligned_m + 1.0, "{joint:?}");
+    assert!(
+        joint.abs_rmse_cm < 100.0 * joint.ate_unaligned_m + 1.0,
+        "{joint:?}"
+    );
     // The box centres scatter by σ = 3 px about the axis; horizontally the fit sees that.
     assert!(joint.eps2_u_px < 6.0, "{joint:?}");
     assert!(joint.recall > 0.95 && joint.precision > 0.95, "{joint:?}");
@@ -72,7 +96,12 @@ fn a_row_500_m_out_solves_to_the_same_stalks() {
         .stalks
         .iter()
         .zip(&b.stalks)
-        .map(|(p, q)| (Vector3::from(q.ground_point) - Vector3::new(500.0, 0.0, 0.0) - Vector3::from(p.ground_point)).norm())
+        .map(|(p, q)| {
+            (Vector3::from(q.ground_point)
+                - Vector3::new(500.0, 0.0, 0.0)
+                - Vector3::from(p.ground_point))
+            .norm()
+        })
         .fold(0.0, f64::max);
     assert!(worst < 1e-6, "largest difference {worst:e} m");
 }
@@ -82,7 +111,10 @@ fn building_is_deterministic() {
     let r = sim("organic", 2, 5.0, &[]);
     let (a, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
     let (b, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
-    assert_eq!(serde_json::to_string(&a).unwrap(), serde_json::to_string(&b).unwrap());
+    assert_eq!(
+        serde_json::to_string(&a).unwrap(),
+        serde_json::to_string(&b).unwrap()
+    );
 }
 
 #[test]
@@ -104,7 +136,10 @@ fn degenerate_inputs_are_named_errors_or_documented_fallbacks() {
     let mut m = r.measurements.clone();
     m.matches.clear();
     let e = build_graph(&m, &opts).unwrap_err();
-    assert!(matches!(e, BuildError::Init(InitError::NoPlaneDistance(_))), "{e}");
+    assert!(
+        matches!(e, BuildError::Init(InitError::NoPlaneDistance(_))),
+        "{e}"
+    );
 
     // Ground observations on only a few keyframes: the others take the nearest.
     let mut m = r.measurements.clone();
@@ -115,11 +150,15 @@ fn degenerate_inputs_are_named_errors_or_documented_fallbacks() {
     // A stalk seen once: its track is left out of the graph, counted in the report.
     let mut m = r.measurements.clone();
     let first = m.detections[0];
-    m.detections.retain(|d| d.track != first.track || d.id == first.id);
+    m.detections
+        .retain(|d| d.track != first.track || d.id == first.id);
     let (file, report) = build_graph(&m, &opts).unwrap();
     assert!(report.short_tracks_dropped >= 1);
     let paper = solve(&file, Config::Paper);
-    assert!(paper.stalks.iter().all(|s| !s.detections.contains(&first.id)));
+    assert!(paper
+        .stalks
+        .iter()
+        .all(|s| !s.detections.contains(&first.id)));
 
     // The rover standing still: no SfM pair has the baseline, so the distance is
     // missing and the error says so.
@@ -128,19 +167,26 @@ fn degenerate_inputs_are_named_errors_or_documented_fallbacks() {
         f.frame_b = f.frame_a;
     }
     let e = build_graph(&m, &opts).unwrap_err();
-    assert!(matches!(e, BuildError::Init(InitError::NoPlaneDistance(_))), "{e}");
+    assert!(
+        matches!(e, BuildError::Init(InitError::NoPlaneDistance(_))),
+        "{e}"
+    );
 }
 
 /// The shipped run is what its documented command makes, byte for byte.
 #[test]
 fn the_shipped_run_regenerates_byte_for_byte() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/field/conventional-10m");
+    let dir =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/field/conventional-10m");
     let mut scenario = Scenario::preset("conventional").unwrap();
     scenario.set("run.length_m=10.0").unwrap();
     let folder = rowslam::run_folder::RunFolder::simulate(&scenario, 1, 5.0).unwrap();
     for (name, bytes) in &folder.files {
         let shipped = std::fs::read(dir.join(name)).unwrap();
-        assert!(shipped == *bytes, "{name} differs from `rowslam simulate --preset conventional --seed 1 --length-m 10`");
+        assert!(
+            shipped == *bytes,
+            "{name} differs from `rowslam simulate --preset conventional --seed 1 --length-m 10`"
+        );
     }
 }
 
@@ -155,7 +201,10 @@ fn an_existing_run_folder_is_kept_unless_forced() {
     std::fs::write(dir.join("notes.txt"), "mine").unwrap();
     let e = folder.write(&dir, false).unwrap_err().to_string();
     assert!(e.contains("exists") && e.contains("--force"), "{e}");
-    assert_eq!(std::fs::read_to_string(dir.join("notes.txt")).unwrap(), "mine");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+        "mine"
+    );
     folder.write(&dir, true).unwrap();
     assert!(dir.join("graph.json").exists() && !dir.join("notes.txt").exists());
     std::fs::remove_dir_all(&dir).unwrap();

@@ -11,21 +11,65 @@ fn small_file() -> GraphFile {
     let camera = Camera {
         name: "side".into(),
         intrinsics: Intrinsics::d435_640x480(),
-        body_from_camera: PoseRecord::from(&rowslam::frontend::camera::mount(Vector3::zeros(), -Vector3::y(), Vector3::z()).unwrap()),
+        body_from_camera: PoseRecord::from(
+            &rowslam::frontend::camera::mount(Vector3::zeros(), -Vector3::y(), Vector3::z())
+                .unwrap(),
+        ),
     };
     let mut f = GraphFile::new(vec![camera], Some(0.76));
     let x0 = SE3::identity();
     f.insert(X(0).key(), &Value::SE3(x0));
     f.insert(X(1).key(), &Value::SE3(x0));
     let up = Unit3::new(Vector3::z()).unwrap();
-    f.insert(G(0).key(), &Value::Plane3(Plane3::through_point(up, Vector3::new(500.0, 0.0, 0.0))));
-    f.insert(P(0).key(), &Value::Plane3(Plane3::through_point(Unit3::new(Vector3::y()).unwrap(), Vector3::new(500.0, -0.38, 0.0))));
+    f.insert(
+        G(0).key(),
+        &Value::Plane3(Plane3::through_point(up, Vector3::new(500.0, 0.0, 0.0))),
+    );
+    f.insert(
+        P(0).key(),
+        &Value::Plane3(Plane3::through_point(
+            Unit3::new(Vector3::y()).unwrap(),
+            Vector3::new(500.0, -0.38, 0.0),
+        )),
+    );
     f.insert(S(0).key(), &Value::Point3(Vector3::new(0.0, -0.38, 0.0)));
-    f.add(FactorKind::PosePrior, &[X(0).key()], Measurement::PosePrior { pose: (&x0).into() }, vec![0.01; 6], None);
-    f.add(FactorKind::Odometry, &[X(0).key(), X(1).key()], Measurement::Between { relative: (&x0).into() }, vec![0.01; 6], None);
-    let det = Measurement::StalkDetection { camera: 0, frame: 1, detection: 0, track: 7, bbox: [300.0, 100.0, 330.0, 400.0] };
-    f.add(FactorKind::StalkDetection, &[X(1).key(), S(0).key(), G(0).key()], det, vec![3.0], Some(RobustKernel::Huber(1.345)));
-    f.add(FactorKind::StalkOnPlane, &[S(0).key(), P(0).key()], Measurement::PointOnPlane, vec![0.03], None);
+    f.add(
+        FactorKind::PosePrior,
+        &[X(0).key()],
+        Measurement::PosePrior { pose: (&x0).into() },
+        vec![0.01; 6],
+        None,
+    );
+    f.add(
+        FactorKind::Odometry,
+        &[X(0).key(), X(1).key()],
+        Measurement::Between {
+            relative: (&x0).into(),
+        },
+        vec![0.01; 6],
+        None,
+    );
+    let det = Measurement::StalkDetection {
+        camera: 0,
+        frame: 1,
+        detection: 0,
+        track: 7,
+        bbox: [300.0, 100.0, 330.0, 400.0],
+    };
+    f.add(
+        FactorKind::StalkDetection,
+        &[X(1).key(), S(0).key(), G(0).key()],
+        det,
+        vec![3.0],
+        Some(RobustKernel::Huber(1.345)),
+    );
+    f.add(
+        FactorKind::StalkOnPlane,
+        &[S(0).key(), P(0).key()],
+        Measurement::PointOnPlane,
+        vec![0.03],
+        None,
+    );
     f
 }
 
@@ -47,7 +91,9 @@ fn a_graph_file_reads_back_equal_and_builds_every_factor() {
     let values = back.values().unwrap();
     assert!(graph.cost(&values).unwrap().is_finite());
     // Planes keep their anchors 500 m out.
-    let Some(Value::Plane3(g)) = values.value(G(0).key()) else { panic!() };
+    let Some(Value::Plane3(g)) = values.value(G(0).key()) else {
+        panic!()
+    };
     assert_eq!(g.anchor().x, 500.0);
     // Ablation drops a kind; a kernel override replaces the file's.
     let mut sel = GraphSelection::default();
@@ -69,28 +115,70 @@ fn bad_graph_files_are_named_errors() {
     newer["version"] = 7.into();
     newer["a_field_from_the_future"] = 1.into();
     let e = parse_err(&newer.to_string());
-    assert!(matches!(e, GraphFileError::NewerVersion { found: 7, .. }), "{e}");
-    assert!(e.to_string().contains("run/graph.json") && e.to_string().contains("newer"), "{e}");
+    assert!(
+        matches!(e, GraphFileError::NewerVersion { found: 7, .. }),
+        "{e}"
+    );
+    assert!(
+        e.to_string().contains("run/graph.json") && e.to_string().contains("newer"),
+        "{e}"
+    );
 
     let mut other = good.clone();
     other["format"] = "g2o".into();
-    assert!(matches!(parse_err(&other.to_string()), GraphFileError::Format { .. }));
-    assert!(matches!(parse_err("{ not json"), GraphFileError::Parse { .. }));
+    assert!(matches!(
+        parse_err(&other.to_string()),
+        GraphFileError::Format { .. }
+    ));
+    assert!(matches!(
+        parse_err("{ not json"),
+        GraphFileError::Parse { .. }
+    ));
 
-    let cases: Vec<(Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
-        (Box::new(|v| v["factors"][2]["keys"] = serde_json::json!(["x1", "s0"])), "factor 2 (stalk_detection): keys"),
-        (Box::new(|v| v["factors"][1]["kind"] = "teleport".into()), "factor 1: unknown kind 'teleport'"),
-        (Box::new(|v| v["factors"][2]["sigmas"] = serde_json::json!([3.0, 1.0])), "factor 2 (stalk_detection): 2 sigmas"),
-        (Box::new(|v| v["factors"][2]["measurement"]["camera"] = 4.into()), "camera 4 does not exist"),
-        (Box::new(|v| v["factors"][3]["keys"] = serde_json::json!(["s9", "p0"])), "factor 3 (stalk_on_plane) uses s9, which has no initial value"),
-        (Box::new(|v| v["factors"][2]["kernel"] = "bisquare".into()), "unknown robust kernel"),
-        (Box::new(|v| v["variables"][0]["pose"]["quaternion"] = serde_json::json!([0.0, 0.0, 0.0, 0.0])), "variable x0"),
-        (Box::new(|v| v["factors"][0]["sigmas"][0] = (-1.0).into()), "factor 0 (pose_prior)"),
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: Vec<(Edit, &str)> = vec![
+        (
+            Box::new(|v| v["factors"][2]["keys"] = serde_json::json!(["x1", "s0"])),
+            "factor 2 (stalk_detection): keys",
+        ),
+        (
+            Box::new(|v| v["factors"][1]["kind"] = "teleport".into()),
+            "factor 1: unknown kind 'teleport'",
+        ),
+        (
+            Box::new(|v| v["factors"][2]["sigmas"] = serde_json::json!([3.0, 1.0])),
+            "factor 2 (stalk_detection): 2 sigmas",
+        ),
+        (
+            Box::new(|v| v["factors"][2]["measurement"]["camera"] = 4.into()),
+            "camera 4 does not exist",
+        ),
+        (
+            Box::new(|v| v["factors"][3]["keys"] = serde_json::json!(["s9", "p0"])),
+            "factor 3 (stalk_on_plane) uses s9, which has no initial value",
+        ),
+        (
+            Box::new(|v| v["factors"][2]["kernel"] = "bisquare".into()),
+            "unknown robust kernel",
+        ),
+        (
+            Box::new(|v| {
+                v["variables"][0]["pose"]["quaternion"] = serde_json::json!([0.0, 0.0, 0.0, 0.0])
+            }),
+            "variable x0",
+        ),
+        (
+            Box::new(|v| v["factors"][0]["sigmas"][0] = (-1.0).into()),
+            "factor 0 (pose_prior)",
+        ),
     ];
     for (edit, expected) in cases {
         let mut v = good.clone();
         edit(&mut v);
         let e = parse_err(&v.to_string()).to_string();
-        assert!(e.contains(expected) && e.contains("run/graph.json"), "expected '{expected}' in: {e}");
+        assert!(
+            e.contains(expected) && e.contains("run/graph.json"),
+            "expected '{expected}' in: {e}"
+        );
     }
 }

@@ -69,9 +69,19 @@ impl SelectionArgs {
         let disabled = parse_kinds(&self.disable).map_err(anyhow::Error::msg)?;
         let mut kernels = Vec::new();
         for spec in &self.kernels {
-            let (kind, k) = spec.split_once('=').with_context(|| format!("--kernel '{spec}': expected KIND=SPEC"))?;
-            let kind = FactorKind::from_name(kind).with_context(|| format!("--kernel '{spec}': unknown factor kind '{kind}'"))?;
-            let kernel = if k == "none" { None } else { Some(RobustKernel::parse(k).map_err(|e| anyhow::anyhow!("--kernel '{spec}': {e}"))?) };
+            let (kind, k) = spec
+                .split_once('=')
+                .with_context(|| format!("--kernel '{spec}': expected KIND=SPEC"))?;
+            let kind = FactorKind::from_name(kind)
+                .with_context(|| format!("--kernel '{spec}': unknown factor kind '{kind}'"))?;
+            let kernel = if k == "none" {
+                None
+            } else {
+                Some(
+                    RobustKernel::parse(k)
+                        .map_err(|e| anyhow::anyhow!("--kernel '{spec}': {e}"))?,
+                )
+            };
             kernels.push((kind, kernel));
         }
         Ok(GraphSelection { disabled, kernels })
@@ -151,7 +161,10 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
     folder.write(&args.output, args.force)?;
     let (run, report) = (&folder.run, &folder.report);
     if args.json {
-        println!("{}", serde_json::json!({ "run": args.output, "seed": args.seed, "build": report }));
+        println!(
+            "{}",
+            serde_json::json!({ "run": args.output, "seed": args.seed, "build": report })
+        );
     } else {
         println!(
             "{}: {} keyframes, {} stalks ({} true), {} detections, {} SfM distances ({} pairs below the translation threshold, {} without consensus), {} short tracks left out",
@@ -185,18 +198,44 @@ pub fn optimize_command(args: OptimizeArgs) -> anyhow::Result<()> {
     let file = read_graph(&args.graph)?;
     let selection = args.selection.selection()?;
     let config = config(args.config);
-    let result = run(&file, &args.graph.to_string_lossy(), config, &selection, &SolverOptions::default())
-        .with_context(|| format!("{}: {} configuration", args.graph.display(), config.name()))?;
-    let out = args
-        .output
-        .clone()
-        .unwrap_or_else(|| args.graph.parent().unwrap_or(Path::new(".")).join(format!("{}.result.json", config.name())));
-    result.write(&out).with_context(|| format!("{}: cannot write", out.display()))?;
+    let result = run(
+        &file,
+        &args.graph.to_string_lossy(),
+        config,
+        &selection,
+        &SolverOptions::default(),
+    )
+    .with_context(|| format!("{}: {} configuration", args.graph.display(), config.name()))?;
+    let out = args.output.clone().unwrap_or_else(|| {
+        args.graph
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join(format!("{}.result.json", config.name()))
+    });
+    result
+        .write(&out)
+        .with_context(|| format!("{}: cannot write", out.display()))?;
     if args.json {
-        println!("{}", serde_json::json!({ "output": out, "config": config.name(), "stalks": result.stalks.len(), "solve": result.solve, "solve_seconds": result.solve_seconds, "cost_by_kind": result.cost_by_kind }));
+        println!(
+            "{}",
+            serde_json::json!({ "output": out, "config": config.name(), "stalks": result.stalks.len(), "solve": result.solve, "solve_seconds": result.solve_seconds, "cost_by_kind": result.cost_by_kind })
+        );
     } else {
-        let how = result.solve.as_ref().map_or(String::from("paper estimate"), |s| format!("{} after {} iterations, cost {:.6e} → {:.6e}", s.termination, s.iterations, s.initial_cost, s.final_cost));
-        println!("{}: {} stalks, {how}, {:.3} s", out.display(), result.stalks.len(), result.solve_seconds);
+        let how = result
+            .solve
+            .as_ref()
+            .map_or(String::from("paper estimate"), |s| {
+                format!(
+                    "{} after {} iterations, cost {:.6e} → {:.6e}",
+                    s.termination, s.iterations, s.initial_cost, s.final_cost
+                )
+            });
+        println!(
+            "{}: {} stalks, {how}, {:.3} s",
+            out.display(),
+            result.stalks.len(),
+            result.solve_seconds
+        );
     }
     Ok(())
 }
@@ -204,10 +243,20 @@ pub fn optimize_command(args: OptimizeArgs) -> anyhow::Result<()> {
 /// The graph a result came from: as recorded, else beside the result.
 fn graph_of(result_path: &Path, result: &MapResult) -> anyhow::Result<PathBuf> {
     let recorded = PathBuf::from(&result.graph);
-    let beside = result_path.parent().unwrap_or(Path::new(".")).join("graph.json");
-    [recorded.clone(), beside].into_iter().find(|p| p.exists()).with_context(|| {
-        format!("{}: its graph file '{}' is not found (nor graph.json beside it)", result_path.display(), recorded.display())
-    })
+    let beside = result_path
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join("graph.json");
+    [recorded.clone(), beside]
+        .into_iter()
+        .find(|p| p.exists())
+        .with_context(|| {
+            format!(
+                "{}: its graph file '{}' is not found (nor graph.json beside it)",
+                result_path.display(),
+                recorded.display()
+            )
+        })
 }
 
 pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
@@ -222,7 +271,10 @@ pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
             // One JSON object per result, one per line.
             println!("{}", serde_json::to_string(&m)?);
         }
-        rows.push(Row { name: m.config.clone(), metrics: Ok(m) });
+        rows.push(Row {
+            name: m.config.clone(),
+            metrics: Ok(m),
+        });
     }
     if !args.json {
         print!("{}", markdown(&rows));
@@ -236,18 +288,51 @@ pub struct Row {
     pub metrics: Result<Metrics, String>,
 }
 
-const COLUMNS: [&str; 12] = ["eps1_cm", "eps2_px", "eps2_u_px", "abs_mean_cm", "abs_rmse_cm", "recall", "precision", "duplicates", "count_error", "ate_m", "solve_seconds", "eps1_pairs"];
+const COLUMNS: [&str; 12] = [
+    "eps1_cm",
+    "eps2_px",
+    "eps2_u_px",
+    "abs_mean_cm",
+    "abs_rmse_cm",
+    "recall",
+    "precision",
+    "duplicates",
+    "count_error",
+    "ate_m",
+    "solve_seconds",
+    "eps1_pairs",
+];
 
 fn cells(m: &Metrics) -> [String; 12] {
-    let f = |v: f64, d: usize| if v.is_finite() { format!("{v:.d$}") } else { "–".into() };
+    let f = |v: f64, d: usize| {
+        if v.is_finite() {
+            format!("{v:.d$}")
+        } else {
+            "–".into()
+        }
+    };
     [
-        f(m.eps1_cm, 2), f(m.eps2_px, 2), f(m.eps2_u_px, 2), f(m.abs_mean_cm, 2), f(m.abs_rmse_cm, 2), f(m.recall, 3), f(m.precision, 3),
-        f(m.duplicates, 3), f(m.count_error, 3), f(m.ate_m, 3), f(m.solve_seconds, 3), m.eps1_pairs.to_string(),
+        f(m.eps1_cm, 2),
+        f(m.eps2_px, 2),
+        f(m.eps2_u_px, 2),
+        f(m.abs_mean_cm, 2),
+        f(m.abs_rmse_cm, 2),
+        f(m.recall, 3),
+        f(m.precision, 3),
+        f(m.duplicates, 3),
+        f(m.count_error, 3),
+        f(m.ate_m, 3),
+        f(m.solve_seconds, 3),
+        m.eps1_pairs.to_string(),
     ]
 }
 
 pub fn markdown(rows: &[Row]) -> String {
-    let mut out = format!("| configuration | {} |\n|---|{}\n", COLUMNS.join(" | "), "---:|".repeat(COLUMNS.len()));
+    let mut out = format!(
+        "| configuration | {} |\n|---|{}\n",
+        COLUMNS.join(" | "),
+        "---:|".repeat(COLUMNS.len())
+    );
     for r in rows {
         match &r.metrics {
             Ok(m) => out += &format!("| {} | {} |\n", r.name, cells(m).join(" | ")),
@@ -262,15 +347,31 @@ pub fn csv(rows: &[Row]) -> String {
     for r in rows {
         match &r.metrics {
             Ok(m) => out += &format!("{},{},\n", r.name, cells(m).join(",").replace('–', "")),
-            Err(e) => out += &format!("{},{}\"{}\"\n", r.name, ",".repeat(COLUMNS.len()), e.replace('"', "'")),
+            Err(e) => {
+                out += &format!(
+                    "{},{}\"{}\"\n",
+                    r.name,
+                    ",".repeat(COLUMNS.len()),
+                    e.replace('"', "'")
+                )
+            }
         }
     }
     out
 }
 
 /// The ablation: paper, joint, and joint without each kind present in the graph.
-pub fn ablation_rows(file: &GraphFile, name: &str, truth: &Truth, kernels: &GraphSelection) -> Vec<Row> {
-    let present: BTreeSet<FactorKind> = file.factors.iter().filter_map(|r| FactorKind::from_name(&r.kind)).collect();
+pub fn ablation_rows(
+    file: &GraphFile,
+    name: &str,
+    truth: &Truth,
+    kernels: &GraphSelection,
+) -> Vec<Row> {
+    let present: BTreeSet<FactorKind> = file
+        .factors
+        .iter()
+        .filter_map(|r| FactorKind::from_name(&r.kind))
+        .collect();
     let mut configs: Vec<(String, Config, GraphSelection)> = vec![
         ("paper".into(), Config::Paper, GraphSelection::default()),
         ("joint".into(), Config::Joint, kernels.clone()),
@@ -294,10 +395,15 @@ pub fn ablation_rows(file: &GraphFile, name: &str, truth: &Truth, kernels: &Grap
 pub fn ablate_command(args: AblateArgs) -> anyhow::Result<()> {
     let file = read_graph(&args.graph)?;
     let truth = truth_beside(&args.graph, args.truth.as_deref())?;
-    let kernels = SelectionArgs { disable: Vec::new(), kernels: args.kernels.clone() }.selection()?;
+    let kernels = SelectionArgs {
+        disable: Vec::new(),
+        kernels: args.kernels.clone(),
+    }
+    .selection()?;
     let rows = ablation_rows(&file, &args.graph.to_string_lossy(), &truth, &kernels);
     if let Some(path) = &args.csv {
-        crate::graph::io::write_atomically(path, csv(&rows).as_bytes()).with_context(|| format!("{}: cannot write", path.display()))?;
+        crate::graph::io::write_atomically(path, csv(&rows).as_bytes())
+            .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     if args.json {
         let json: Vec<serde_json::Value> = rows

@@ -13,7 +13,9 @@ pub fn umeyama(a: &[Vector3<f64>], b: &[Vector3<f64>]) -> Option<(Matrix3<f64>, 
     let n = a.len() as f64;
     let ma = a.iter().sum::<Vector3<f64>>() / n;
     let mb = b.iter().sum::<Vector3<f64>>() / n;
-    let cov = a.iter().zip(b).fold(Matrix3::zeros(), |acc, (p, q)| acc + (q - mb) * (p - ma).transpose()) / n;
+    let cov = a.iter().zip(b).fold(Matrix3::zeros(), |acc, (p, q)| {
+        acc + (q - mb) * (p - ma).transpose()
+    }) / n;
     let svd = cov.svd(true, true);
     let (u, v_t) = (svd.u?, svd.v_t?);
     let mut s = Matrix3::identity();
@@ -34,7 +36,9 @@ mod tests {
     fn recovers_a_known_rigid_motion() {
         let r = *SO3::exp(&Vector3::new(0.3, -0.2, 1.1)).matrix();
         let t = Vector3::new(5.0, -2.0, 0.5);
-        let a: Vec<Vector3<f64>> = (0..20).map(|i| Vector3::new(i as f64 * 0.3, (i as f64).sin(), 0.1 * (i * i) as f64 % 1.3)).collect();
+        let a: Vec<Vector3<f64>> = (0..20)
+            .map(|i| Vector3::new(i as f64 * 0.3, (i as f64).sin(), 0.1 * (i * i) as f64 % 1.3))
+            .collect();
         let b: Vec<Vector3<f64>> = a.iter().map(|p| r * p + t).collect();
         let (re, te) = umeyama(&a, &b).unwrap();
         assert!((re - r).amax() < 1e-9 && (te - t).amax() < 1e-9);

@@ -65,14 +65,23 @@ impl Line {
             return None;
         }
         let mean = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
-        let cov = points.iter().fold(nalgebra::Matrix3::zeros(), |acc, p| acc + (p - mean) * (p - mean).transpose());
+        let cov = points.iter().fold(nalgebra::Matrix3::zeros(), |acc, p| {
+            acc + (p - mean) * (p - mean).transpose()
+        });
         let eig = cov.symmetric_eigen();
-        let (i, _) = eig.eigenvalues.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+        let (i, _) = eig
+            .eigenvalues
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))?;
         let mut direction: Vector3<f64> = eig.eigenvectors.column(i).into();
         if direction.dot(&(points[points.len() - 1] - points[0])) < 0.0 {
             direction = -direction;
         }
-        Some(Line { origin: mean, direction })
+        Some(Line {
+            origin: mean,
+            direction,
+        })
     }
 
     fn along(&self, p: &Vector3<f64>) -> f64 {
@@ -97,8 +106,16 @@ fn mean(values: &[f64]) -> f64 {
 /// Evaluates `map` (made from `graph`) against `truth`.
 pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Metrics, EvalError> {
     let label_of = |det: usize| truth.detection_stalks.get(det).copied().flatten();
-    if let Some(bad) = map.stalks.iter().flat_map(|s| &s.detections).find(|d| **d >= truth.detection_stalks.len()) {
-        return Err(EvalError::Mismatch(format!("detection {bad} is not in the truth ({} detections)", truth.detection_stalks.len())));
+    if let Some(bad) = map
+        .stalks
+        .iter()
+        .flat_map(|s| &s.detections)
+        .find(|d| **d >= truth.detection_stalks.len())
+    {
+        return Err(EvalError::Mismatch(format!(
+            "detection {bad} is not in the truth ({} detections)",
+            truth.detection_stalks.len()
+        )));
     }
     // Association.
     let labels: Vec<Option<u64>> = map
@@ -110,7 +127,10 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
                 *votes.entry(label_of(*d)).or_default() += 1;
             }
             // Most votes; ties to the smaller label (None sorts first).
-            votes.iter().max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0))).and_then(|(l, _)| *l)
+            votes
+                .iter()
+                .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0)))
+                .and_then(|(l, _)| *l)
         })
         .collect();
     let mut match_of: BTreeMap<u64, usize> = BTreeMap::new();
@@ -130,7 +150,10 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
     // True stalks seen in ≥ 2 frames.
     let mut frames_of: BTreeMap<u64, std::collections::BTreeSet<usize>> = BTreeMap::new();
     for r in &graph.factors {
-        if let Measurement::StalkDetection { detection, frame, .. } = r.measurement {
+        if let Measurement::StalkDetection {
+            detection, frame, ..
+        } = r.measurement
+        {
             if let Some(l) = label_of(detection) {
                 frames_of.entry(l).or_default().insert(frame);
             }
@@ -138,48 +161,89 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
     }
     // Seen = in ≥ 2 keyframes among the graph's detections (tracks too short for
     // the graph are not counted).
-    let seen: Vec<u64> = truth.stalks.iter().map(|s| s.id).filter(|id| frames_of.get(id).is_some_and(|f| f.len() >= 2)).collect();
-    let recall = if seen.is_empty() { f64::NAN } else { seen.iter().filter(|id| match_of.contains_key(id)).count() as f64 / seen.len() as f64 };
+    let seen: Vec<u64> = truth
+        .stalks
+        .iter()
+        .map(|s| s.id)
+        .filter(|id| frames_of.get(id).is_some_and(|f| f.len() >= 2))
+        .collect();
+    let recall = if seen.is_empty() {
+        f64::NAN
+    } else {
+        seen.iter().filter(|id| match_of.contains_key(id)).count() as f64 / seen.len() as f64
+    };
     let estimates = map.stalks.len();
-    let ratio = |a: usize, b: usize| if b == 0 { f64::NAN } else { a as f64 / b as f64 };
+    let ratio = |a: usize, b: usize| {
+        if b == 0 {
+            f64::NAN
+        } else {
+            a as f64 / b as f64
+        }
+    };
 
     // Trajectories.
     let poses = map.pose_values();
     let mut est_positions = Vec::new();
     let mut true_positions = Vec::new();
     for (i, t) in truth.trajectory.iter().enumerate() {
-        let (Some(Value::SE3(x)), Some(tx)) = (poses.value(crate::graph::key::X(i as u64).key()), t.to_se3()) else { continue };
+        let (Some(Value::SE3(x)), Some(tx)) = (
+            poses.value(crate::graph::key::X(i as u64).key()),
+            t.to_se3(),
+        ) else {
+            continue;
+        };
         est_positions.push(x.translation);
         true_positions.push(tx.translation);
     }
     if est_positions.len() < 2 {
-        return Err(EvalError::Mismatch("fewer than two keyframes shared by the map and the truth".into()));
+        return Err(EvalError::Mismatch(
+            "fewer than two keyframes shared by the map and the truth".into(),
+        ));
     }
     let ate_m = alignment::umeyama(&est_positions, &true_positions)
-        .map(|(r, t)| rms(&est_positions.iter().zip(&true_positions).map(|(e, g)| (r * e + t - g).norm()).collect::<Vec<_>>()))
+        .map(|(r, t)| {
+            rms(&est_positions
+                .iter()
+                .zip(&true_positions)
+                .map(|(e, g)| (r * e + t - g).norm())
+                .collect::<Vec<_>>())
+        })
         .unwrap_or(f64::NAN);
-    let ate_unaligned_m = rms(&est_positions.iter().zip(&true_positions).map(|(e, g)| (e - g).norm()).collect::<Vec<_>>());
+    let ate_unaligned_m = rms(&est_positions
+        .iter()
+        .zip(&true_positions)
+        .map(|(e, g)| (e - g).norm())
+        .collect::<Vec<_>>());
 
     // ε1 over consecutive true stalks of each row.
-    let (Some(est_line), Some(true_line)) = (Line::fit(&est_positions), Line::fit(&true_positions)) else {
+    let (Some(est_line), Some(true_line)) = (Line::fit(&est_positions), Line::fit(&true_positions))
+    else {
         return Err(EvalError::Mismatch("the trajectory has no extent".into()));
     };
     let mut eps1 = Vec::new();
     let mut rows: BTreeMap<i32, Vec<(f64, u64)>> = BTreeMap::new();
     for s in &truth.stalks {
-        rows.entry(s.row).or_default().push((true_line.along(&s.ground_point), s.id));
+        rows.entry(s.row)
+            .or_default()
+            .push((true_line.along(&s.ground_point), s.id));
     }
     for stalks in rows.values_mut() {
         stalks.sort_by(|a, b| a.0.total_cmp(&b.0));
         for w in stalks.windows(2) {
-            let (Some(&a), Some(&b)) = (match_of.get(&w[0].1), match_of.get(&w[1].1)) else { continue };
+            let (Some(&a), Some(&b)) = (match_of.get(&w[0].1), match_of.get(&w[1].1)) else {
+                continue;
+            };
             let u = |i: usize| est_line.along(&Vector3::from(map.stalks[i].ground_point));
             eps1.push(((u(b) - u(a)) - (w[1].0 - w[0].0)).abs());
         }
     }
 
     // Absolute horizontal error.
-    let truth_by_id: BTreeMap<u64, Vector3<f64>> = truth.stalks.iter().map(|s| (s.id, s.ground_point)).collect();
+    let truth_by_id: BTreeMap<u64, Vector3<f64>> = truth
+        .stalks
+        .iter()
+        .map(|s| (s.id, s.ground_point))
+        .collect();
     let abs: Vec<f64> = match_of
         .iter()
         .filter_map(|(id, &i)| {
@@ -194,7 +258,13 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
         .factors
         .iter()
         .filter_map(|r| match r.measurement {
-            Measurement::StalkDetection { camera, frame, detection, bbox, .. } => Some((detection, (camera, frame, bbox))),
+            Measurement::StalkDetection {
+                camera,
+                frame,
+                detection,
+                bbox,
+                ..
+            } => Some((detection, (camera, frame, bbox))),
             _ => None,
         })
         .collect();
@@ -204,12 +274,25 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
         let s = &map.stalks[i];
         let point = Vector3::from(s.centroid);
         for d in &s.detections {
-            let Some(&(camera, frame, bbox)) = boxes.get(d) else { continue };
-            let Some(Value::SE3(x)) = poses.value(Key::new('x', frame as u64)) else { continue };
-            let Some(cam) = graph.cameras.get(camera) else { continue };
-            let Some(body_from_camera) = cam.body_from_camera() else { continue };
+            let Some(&(camera, frame, bbox)) = boxes.get(d) else {
+                continue;
+            };
+            let Some(Value::SE3(x)) = poses.value(Key::new('x', frame as u64)) else {
+                continue;
+            };
+            let Some(cam) = graph.cameras.get(camera) else {
+                continue;
+            };
+            let Some(body_from_camera) = cam.body_from_camera() else {
+                continue;
+            };
             let world_from_camera: SE3 = x.compose(&body_from_camera);
-            let Some(px) = cam.intrinsics.project(&world_from_camera.inverse().transform_point(&point)) else { continue };
+            let Some(px) = cam
+                .intrinsics
+                .project(&world_from_camera.inverse().transform_point(&point))
+            else {
+                continue;
+            };
             let centre = Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]));
             reproj.push((px - centre).norm());
             reproj_u.push((px.x - centre.x).abs());
@@ -227,7 +310,11 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
         recall,
         precision: ratio(matched, estimates),
         duplicates: ratio(duplicates, estimates),
-        count_error: if seen.is_empty() { f64::NAN } else { (estimates as f64 - seen.len() as f64) / seen.len() as f64 },
+        count_error: if seen.is_empty() {
+            f64::NAN
+        } else {
+            (estimates as f64 - seen.len() as f64) / seen.len() as f64
+        },
         ate_m,
         ate_unaligned_m,
         solve_seconds: map.solve_seconds,

@@ -86,11 +86,21 @@ pub enum BuildError {
     #[error("camera '{0}' has a bad mounting pose or intrinsics")]
     BadCamera(String),
     #[error("odometry record {index} ({from} → {to}) is not finite or names a keyframe outside 0..{keyframes}")]
-    BadOdometry { index: usize, from: usize, to: usize, keyframes: usize },
+    BadOdometry {
+        index: usize,
+        from: usize,
+        to: usize,
+        keyframes: usize,
+    },
     #[error("the first-pose prior is not finite")]
     BadPrior,
     #[error("{what} {index} names keyframe {keyframe} or camera {camera}, which do not exist")]
-    BadReference { what: &'static str, index: usize, keyframe: usize, camera: usize },
+    BadReference {
+        what: &'static str,
+        index: usize,
+        keyframe: usize,
+        camera: usize,
+    },
     #[error("initializer: {0}")]
     Init(InitError),
 }
@@ -109,7 +119,11 @@ fn segments(poses: &[SE3], segment_m: f64) -> Vec<u64> {
         if i > 0 {
             length += (x.translation - poses[i - 1].translation).norm();
         }
-        let k = if segment_m.is_finite() { (length / segment_m).floor() } else { 0.0 };
+        let k = if segment_m.is_finite() {
+            (length / segment_m).floor()
+        } else {
+            0.0
+        };
         out.push(k as u64);
     }
     out
@@ -125,14 +139,31 @@ fn check(m: &Measurements) -> Result<(), BuildError> {
             return Err(BuildError::BadCamera(camera.name.clone()));
         }
     }
-    m.first_pose.world_from_body.to_se3().ok_or(BuildError::BadPrior)?;
+    m.first_pose
+        .world_from_body
+        .to_se3()
+        .ok_or(BuildError::BadPrior)?;
     for (index, o) in m.odometry.iter().enumerate() {
-        if o.from >= n || o.to >= n || o.relative.to_se3().is_none() || !o.sigmas.iter().all(|s| s.is_finite() && *s > 0.0) {
-            return Err(BuildError::BadOdometry { index, from: o.from, to: o.to, keyframes: n });
+        if o.from >= n
+            || o.to >= n
+            || o.relative.to_se3().is_none()
+            || !o.sigmas.iter().all(|s| s.is_finite() && *s > 0.0)
+        {
+            return Err(BuildError::BadOdometry {
+                index,
+                from: o.from,
+                to: o.to,
+                keyframes: n,
+            });
         }
     }
     let sides = m.sides.len();
-    let bad = |what, index, keyframe: usize, camera: usize| BuildError::BadReference { what, index, keyframe, camera };
+    let bad = |what, index, keyframe: usize, camera: usize| BuildError::BadReference {
+        what,
+        index,
+        keyframe,
+        camera,
+    };
     for (i, d) in m.detections.iter().enumerate() {
         if d.keyframe >= n || d.camera >= sides || !d.bbox.iter().all(|v| v.is_finite()) {
             return Err(bad("detection", i, d.keyframe, d.camera));
@@ -166,20 +197,40 @@ pub fn corn_key(k: u64, c: usize, sides: usize) -> Key {
     P(k * sides as u64 + c as u64).key()
 }
 
-pub fn build_graph(m: &Measurements, options: &BuilderOptions) -> Result<(GraphFile, BuildReport), BuildError> {
+pub fn build_graph(
+    m: &Measurements,
+    options: &BuilderOptions,
+) -> Result<(GraphFile, BuildReport), BuildError> {
     check(m)?;
     let sides = m.sides.len();
     let mut cameras = vec![m.front.clone()];
     cameras.extend(m.sides.iter().cloned());
     let mut file = GraphFile::new(cameras, options.row_spacing_m);
-    let mut report = BuildReport { keyframes: m.keyframe_stamps.len(), ..Default::default() };
+    let mut report = BuildReport {
+        keyframes: m.keyframe_stamps.len(),
+        ..Default::default()
+    };
     let x = |i: usize| X(i as u64).key();
 
     // Motion: the prior and odometry, and from them the keyframe segments.
     let prior = m.first_pose.world_from_body;
-    file.add(FactorKind::PosePrior, &[x(0)], Measurement::PosePrior { pose: prior }, m.first_pose.sigmas.to_vec(), None);
+    file.add(
+        FactorKind::PosePrior,
+        &[x(0)],
+        Measurement::PosePrior { pose: prior },
+        m.first_pose.sigmas.to_vec(),
+        None,
+    );
     for o in &m.odometry {
-        file.add(FactorKind::Odometry, &[x(o.from), x(o.to)], Measurement::Between { relative: o.relative }, o.sigmas.to_vec(), None);
+        file.add(
+            FactorKind::Odometry,
+            &[x(o.from), x(o.to)],
+            Measurement::Between {
+                relative: o.relative,
+            },
+            o.sigmas.to_vec(),
+            None,
+        );
     }
     let chain = initializer::odometry_poses(&file)?;
     let poses: Vec<SE3> = (0..m.keyframe_stamps.len()).map(|i| chain[&x(i)]).collect();
@@ -189,18 +240,46 @@ pub fn build_graph(m: &Measurements, options: &BuilderOptions) -> Result<(GraphF
     // Planes seen by the front camera.
     for o in &m.ground_planes {
         let sig = vec![o.sigma_normal, o.sigma_normal, o.sigma_d];
-        let meas = Measurement::GroundPlane { camera: 0, normal: o.normal.into(), d: o.d };
-        file.add(FactorKind::GroundPlane, &[x(o.keyframe), G(segment[o.keyframe]).key()], meas, sig, None);
+        let meas = Measurement::GroundPlane {
+            camera: 0,
+            normal: o.normal.into(),
+            d: o.d,
+        };
+        file.add(
+            FactorKind::GroundPlane,
+            &[x(o.keyframe), G(segment[o.keyframe]).key()],
+            meas,
+            sig,
+            None,
+        );
     }
     for o in &m.corn_lines {
         for c in 0..sides {
-            let meas = Measurement::CornLine { camera: 0, direction: o.direction.into() };
-            file.add(FactorKind::CornLine, &[x(o.keyframe), corn_key(segment[o.keyframe], c, sides)], meas, vec![o.sigma], None);
+            let meas = Measurement::CornLine {
+                camera: 0,
+                direction: o.direction.into(),
+            };
+            file.add(
+                FactorKind::CornLine,
+                &[x(o.keyframe), corn_key(segment[o.keyframe], c, sides)],
+                meas,
+                vec![o.sigma],
+                None,
+            );
         }
     }
     for g in &m.gnss {
-        let meas = Measurement::Gnss { lever_arm: [0.0; 3], position: g.position.into() };
-        file.add(FactorKind::Gnss, &[x(g.keyframe)], meas, vec![g.sigma; 3], None);
+        let meas = Measurement::Gnss {
+            lever_arm: [0.0; 3],
+            position: g.position.into(),
+        };
+        file.add(
+            FactorKind::Gnss,
+            &[x(g.keyframe)],
+            meas,
+            vec![g.sigma; 3],
+            None,
+        );
     }
 
     // Tracks → stalks, numbered in order of first appearance.
@@ -224,30 +303,69 @@ pub fn build_graph(m: &Measurements, options: &BuilderOptions) -> Result<(GraphF
         stalk_segment.insert(s, (k, camera));
         for &i in dets {
             let d = &m.detections[i];
-            let meas = Measurement::StalkDetection { camera: 1 + camera, frame: d.keyframe, detection: d.id, track, bbox: d.bbox };
-            file.add(FactorKind::StalkDetection, &[x(d.keyframe), s, G(k).key()], meas, vec![d.sigma_px], options.detection_kernel);
+            let meas = Measurement::StalkDetection {
+                camera: 1 + camera,
+                frame: d.keyframe,
+                detection: d.id,
+                track,
+                bbox: d.bbox,
+            };
+            file.add(
+                FactorKind::StalkDetection,
+                &[x(d.keyframe), s, G(k).key()],
+                meas,
+                vec![d.sigma_px],
+                options.detection_kernel,
+            );
             report.detections += 1;
         }
     }
 
     // SfM plane distances, with n_p from the front camera at frame a.
-    let (ground_obs, lines) = initializer::plane_observations(&file, &chain)?;
+    let initializer::FrameObservations {
+        ground: ground_obs,
+        lines,
+    } = initializer::plane_observations(&file, &chain)?;
     for f in &m.matches {
         let a = x(f.frame_a);
-        let (Some(g), Some(line)) = (initializer::nearest(&ground_obs, a).map(|p| *p.normal().vector()), initializer::nearest(&lines, a)) else { continue };
-        let Some(n_world) = initializer::corn_normal(&g, &line) else { continue };
+        let (Some(g), Some(line)) = (
+            initializer::nearest(&ground_obs, a).map(|p| *p.normal().vector()),
+            initializer::nearest(&lines, a),
+        ) else {
+            continue;
+        };
+        let Some(n_world) = initializer::corn_normal(&g, &line) else {
+            continue;
+        };
         let cam = 1 + f.camera;
         let world_from_a = initializer::world_from_camera(&file, &poses[f.frame_a], cam)?;
         let world_from_b = initializer::world_from_camera(&file, &poses[f.frame_b], cam)?;
         let b_from_a = world_from_b.between(&world_from_a);
         let n_a = world_from_a.rotation.inverse().act(n_world.vector());
         let k = m.sides[f.camera].intrinsics;
-        match estimate_plane_distance(&f.pairs, &k, b_from_a.rotation.matrix(), &b_from_a.translation, &n_a, &options.sfm) {
+        match estimate_plane_distance(
+            &f.pairs,
+            &k,
+            b_from_a.rotation.matrix(),
+            &b_from_a.translation,
+            &n_a,
+            &options.sfm,
+        ) {
             Ok(est) => {
                 report.sfm_estimates += 1;
-                let meas = Measurement::PlaneDistance { camera: cam, distance: est.distance, partner: f.frame_b };
+                let meas = Measurement::PlaneDistance {
+                    camera: cam,
+                    distance: est.distance,
+                    partner: f.frame_b,
+                };
                 let sigma = est.sigma.max(options.sfm_sigma_floor);
-                file.add(FactorKind::SfmDistance, &[x(f.frame_a), corn_key(segment[f.frame_a], f.camera, sides)], meas, vec![sigma], options.sfm_kernel);
+                file.add(
+                    FactorKind::SfmDistance,
+                    &[x(f.frame_a), corn_key(segment[f.frame_a], f.camera, sides)],
+                    meas,
+                    vec![sigma],
+                    options.sfm_kernel,
+                );
             }
             Err(SfmError::SmallTranslation { .. }) => report.sfm_small_translation += 1,
             Err(_) => report.sfm_no_consensus += 1,
@@ -256,7 +374,15 @@ pub fn build_graph(m: &Measurements, options: &BuilderOptions) -> Result<(GraphF
 
     // Initial values from the paper's estimate.
     let paper = initializer::paper_estimate(&file)?;
-    add_relations_and_values(&mut file, &paper, &poses, &segment, &stalk_segment, sides, options);
+    add_relations_and_values(
+        &mut file,
+        &paper,
+        &poses,
+        &segment,
+        &stalk_segment,
+        sides,
+        options,
+    );
     Ok((file, report))
 }
 
@@ -278,12 +404,18 @@ fn consensus_plane(planes: &[Plane3], centre: &Vector3<f64>) -> Option<Plane3> {
     let mut offsets: Vec<f64> = planes.iter().map(|p| p.distance(centre)).collect();
     offsets.sort_by(f64::total_cmp);
     let mid = offsets.len() / 2;
-    let offset = if offsets.len() % 2 == 1 { offsets[mid] } else { 0.5 * (offsets[mid - 1] + offsets[mid]) };
+    let offset = if offsets.len() % 2 == 1 {
+        offsets[mid]
+    } else {
+        0.5 * (offsets[mid - 1] + offsets[mid])
+    };
     Some(Plane3::from_anchor(n, *centre, offset))
 }
 
 fn nearest_segment<V: Copy>(map: &BTreeMap<u64, V>, k: u64) -> Option<V> {
-    map.iter().min_by_key(|(j, _)| j.abs_diff(k)).map(|(_, v)| *v)
+    map.iter()
+        .min_by_key(|(j, _)| j.abs_diff(k))
+        .map(|(_, v)| *v)
 }
 
 fn add_relations_and_values(
@@ -317,12 +449,18 @@ fn add_relations_and_values(
             corn_frames.entry((k, cam - 1)).or_default().push(*p);
         }
     }
-    let used: std::collections::BTreeSet<Key> = file.factors.iter().flat_map(|r| r.keys.iter().filter_map(|k| Key::parse(k))).collect();
+    let used: std::collections::BTreeSet<Key> = file
+        .factors
+        .iter()
+        .flat_map(|r| r.keys.iter().filter_map(|k| Key::parse(k)))
+        .collect();
     let mut corn: BTreeMap<(u64, usize), Plane3> = BTreeMap::new();
     for c in 0..sides {
         let by_segment: BTreeMap<u64, Plane3> = centres
             .iter()
-            .filter_map(|(k, centre)| Some((*k, consensus_plane(corn_frames.get(&(*k, c))?, centre)?)))
+            .filter_map(|(k, centre)| {
+                Some((*k, consensus_plane(corn_frames.get(&(*k, c))?, centre)?))
+            })
             .collect();
         for (k, centre) in &centres {
             let key = corn_key(*k, c, sides);
@@ -331,8 +469,15 @@ fn add_relations_and_values(
                 continue;
             }
             // A segment with no frame plane of its own takes its nearest neighbour's.
-            if let Some(p) = by_segment.get(k).copied().or_else(|| nearest_segment(&by_segment, *k)) {
-                corn.insert((*k, c), Plane3::from_anchor(*p.normal(), *centre, p.distance(centre)));
+            if let Some(p) = by_segment
+                .get(k)
+                .copied()
+                .or_else(|| nearest_segment(&by_segment, *k))
+            {
+                corn.insert(
+                    (*k, c),
+                    Plane3::from_anchor(*p.normal(), *centre, p.distance(centre)),
+                );
             }
         }
     }
@@ -340,50 +485,110 @@ fn add_relations_and_values(
     let ground_fallback: BTreeMap<u64, Plane3> = centres
         .iter()
         .filter_map(|(k, centre)| {
-            let p = ground.get(k).copied().or_else(|| nearest_segment(&ground, *k))?;
-            Some((*k, Plane3::from_anchor(*p.normal(), *centre, p.distance(centre))))
+            let p = ground
+                .get(k)
+                .copied()
+                .or_else(|| nearest_segment(&ground, *k))?;
+            Some((
+                *k,
+                Plane3::from_anchor(*p.normal(), *centre, p.distance(centre)),
+            ))
         })
         .collect();
 
     // Relations.
     for (s, (k, c)) in stalk_segment {
-        file.add(FactorKind::StalkOnPlane, &[*s, corn_key(*k, *c, sides)], Measurement::PointOnPlane, vec![options.stalk_on_plane_sigma], None);
-        file.add(FactorKind::StalkOnGround, &[*s, G(*k).key()], Measurement::PointOnPlane, vec![options.stalk_on_ground_sigma], None);
+        file.add(
+            FactorKind::StalkOnPlane,
+            &[*s, corn_key(*k, *c, sides)],
+            Measurement::PointOnPlane,
+            vec![options.stalk_on_plane_sigma],
+            None,
+        );
+        file.add(
+            FactorKind::StalkOnGround,
+            &[*s, G(*k).key()],
+            Measurement::PointOnPlane,
+            vec![options.stalk_on_ground_sigma],
+            None,
+        );
     }
     for (k, c) in corn.keys() {
-        file.add(FactorKind::PlanePerpendicular, &[corn_key(*k, *c, sides), G(*k).key()], Measurement::Perpendicular, vec![options.perpendicular_sigma], None);
+        file.add(
+            FactorKind::PlanePerpendicular,
+            &[corn_key(*k, *c, sides), G(*k).key()],
+            Measurement::Perpendicular,
+            vec![options.perpendicular_sigma],
+            None,
+        );
     }
     if let (Some(spacing), true) = (options.row_spacing_m, sides >= 2) {
         for (k, centre) in &centres {
-            let (Some(a), Some(b)) = (corn.get(&(*k, 1)), corn.get(&(*k, 0))) else { continue };
+            let (Some(a), Some(b)) = (corn.get(&(*k, 1)), corn.get(&(*k, 0))) else {
+                continue;
+            };
             // The sign of the offset follows the planes' shared orientation.
             let offset = spacing * (a.distance(centre) - b.distance(centre)).signum();
             let [sn, so] = options.parallel_sigmas;
-            let meas = Measurement::ParallelPlanes { reference: (*centre).into(), offset };
-            file.add(FactorKind::PlaneParallel, &[corn_key(*k, 1, sides), corn_key(*k, 0, sides)], meas, vec![sn, sn, sn, so], None);
+            let meas = Measurement::ParallelPlanes {
+                reference: (*centre).into(),
+                offset,
+            };
+            file.add(
+                FactorKind::PlaneParallel,
+                &[corn_key(*k, 1, sides), corn_key(*k, 0, sides)],
+                meas,
+                vec![sn, sn, sn, so],
+                None,
+            );
         }
     }
     let [sn, so] = options.smoothness_sigmas;
     let smooth = |file: &mut GraphFile, a: Key, b: Key, ka: u64, kb: u64| {
         // Where the segments meet: the first keyframe of the later one.
-        let boundary = segment.iter().position(|s| *s == kb).map_or(centres[&ka], |i| poses[i].translation);
-        let meas = Measurement::ParallelPlanes { reference: boundary.into(), offset: 0.0 };
-        file.add(FactorKind::PlaneSmoothness, &[a, b], meas, vec![sn, sn, sn, so], None);
+        let boundary = segment
+            .iter()
+            .position(|s| *s == kb)
+            .map_or(centres[&ka], |i| poses[i].translation);
+        let meas = Measurement::ParallelPlanes {
+            reference: boundary.into(),
+            offset: 0.0,
+        };
+        file.add(
+            FactorKind::PlaneSmoothness,
+            &[a, b],
+            meas,
+            vec![sn, sn, sn, so],
+            None,
+        );
     };
     let ground_keys: Vec<u64> = ground_fallback.keys().copied().collect();
     for w in ground_keys.windows(2) {
         smooth(file, G(w[0]).key(), G(w[1]).key(), w[0], w[1]);
     }
     for c in 0..sides {
-        let ks: Vec<u64> = corn.keys().filter(|(_, cc)| *cc == c).map(|(k, _)| *k).collect();
+        let ks: Vec<u64> = corn
+            .keys()
+            .filter(|(_, cc)| *cc == c)
+            .map(|(k, _)| *k)
+            .collect();
         for w in ks.windows(2) {
-            smooth(file, corn_key(w[0], c, sides), corn_key(w[1], c, sides), w[0], w[1]);
+            smooth(
+                file,
+                corn_key(w[0], c, sides),
+                corn_key(w[1], c, sides),
+                w[0],
+                w[1],
+            );
         }
     }
 
     // Values: poses, planes, stalks (the paper's ground points).
     for (i, x) in poses.iter().enumerate() {
-        file.insert(X(i as u64).key(), &Value::SE3(paper.poses.get(&X(i as u64).key()).copied().unwrap_or(*x)));
+        file.insert(
+            X(i as u64).key(),
+            &Value::SE3(paper.poses.get(&X(i as u64).key()).copied().unwrap_or(*x)),
+        );
     }
     for (k, g) in &ground_fallback {
         file.insert(G(*k).key(), &Value::Plane3(*g));
@@ -397,6 +602,8 @@ fn add_relations_and_values(
         }
     }
     // Stalks whose every ray missed: drop their factors (no value to start from).
-    let valued: std::collections::BTreeSet<String> = file.variables.iter().map(|v| v.key.clone()).collect();
-    file.factors.retain(|r| r.keys.iter().all(|k| valued.contains(k)));
+    let valued: std::collections::BTreeSet<String> =
+        file.variables.iter().map(|v| v.key.clone()).collect();
+    file.factors
+        .retain(|r| r.keys.iter().all(|k| valued.contains(k)));
 }

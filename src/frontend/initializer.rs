@@ -21,7 +21,9 @@ use crate::graph::{FactorKind, Key, Plane3, Unit3, SE3};
 pub enum InitError {
     #[error("no pose prior: the first keyframe has nothing to start the odometry chain from")]
     NoPrior,
-    #[error("keyframe {0} is not reached by the odometry chain from the prior (a gap in the odometry)")]
+    #[error(
+        "keyframe {0} is not reached by the odometry chain from the prior (a gap in the odometry)"
+    )]
     Unreached(Key),
     #[error("no ground-plane observation in the whole run: the ground cannot be placed")]
     NoGround,
@@ -71,16 +73,23 @@ pub fn odometry_poses(file: &GraphFile) -> Result<BTreeMap<Key, SE3>, InitError>
                 let x = pose.to_se3().ok_or(InitError::NotFinite(keys[0]))?;
                 poses.insert(keys[0], x);
             }
-            Measurement::Between { relative } if keys.len() == 2 && r.kind == FactorKind::Odometry.name() => {
+            Measurement::Between { relative }
+                if keys.len() == 2 && r.kind == FactorKind::Odometry.name() =>
+            {
                 let z = relative.to_se3().ok_or(InitError::NotFinite(keys[1]))?;
                 edges.entry(keys[0]).or_default().push((keys[1], z));
-                edges.entry(keys[1]).or_default().push((keys[0], z.inverse()));
+                edges
+                    .entry(keys[1])
+                    .or_default()
+                    .push((keys[0], z.inverse()));
             }
             _ => {}
         }
         all.extend(keys.iter().filter(|k| k.letter() == 'x'));
     }
-    let Some((&start, _)) = poses.iter().next() else { return Err(InitError::NoPrior) };
+    let Some((&start, _)) = poses.iter().next() else {
+        return Err(InitError::NoPrior);
+    };
     let mut queue = std::collections::VecDeque::from([start]);
     while let Some(k) = queue.pop_front() {
         let x = poses[&k];
@@ -105,7 +114,13 @@ pub fn nearest<V: Copy>(map: &BTreeMap<Key, V>, key: Key) -> Option<V> {
     let after = map.range(key..).next();
     let before = map.range(..key).next_back();
     match (before, after) {
-        (Some((kb, vb)), Some((ka, va))) => Some(if key.index() - kb.index() <= ka.index() - key.index() { *vb } else { *va }),
+        (Some((kb, vb)), Some((ka, va))) => {
+            Some(if key.index() - kb.index() <= ka.index() - key.index() {
+                *vb
+            } else {
+                *va
+            })
+        }
         (Some((_, v)), None) | (None, Some((_, v))) => Some(*v),
         (None, None) => None,
     }
@@ -114,24 +129,47 @@ pub fn nearest<V: Copy>(map: &BTreeMap<Key, V>, key: Key) -> Option<V> {
 fn median(values: &mut [f64]) -> f64 {
     values.sort_by(f64::total_cmp);
     let n = values.len();
-    if n % 2 == 1 { values[n / 2] } else { 0.5 * (values[n / 2 - 1] + values[n / 2]) }
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    }
+}
+
+/// What the front camera saw at each keyframe, in the world frame.
+#[derive(Clone, Debug, Default)]
+pub struct FrameObservations {
+    /// The ground plane fitted at the keyframe.
+    pub ground: BTreeMap<Key, Plane3>,
+    /// The row direction v_l (unit, along the direction of travel).
+    pub lines: BTreeMap<Key, Vector3<f64>>,
 }
 
 /// World-frame planes seen from the keyframes: ground (n_g, through the camera's
 /// fitted plane) and the row direction v_l, both rotated by the odometry pose.
-pub fn plane_observations(file: &GraphFile, poses: &BTreeMap<Key, SE3>) -> Result<(BTreeMap<Key, Plane3>, BTreeMap<Key, Vector3<f64>>), InitError> {
+pub fn plane_observations(
+    file: &GraphFile,
+    poses: &BTreeMap<Key, SE3>,
+) -> Result<FrameObservations, InitError> {
     let mut ground = BTreeMap::new();
     let mut lines = BTreeMap::new();
     for r in &file.factors {
-        let Some(x) = r.keys.first().and_then(|k| Key::parse(k)) else { continue };
+        let Some(x) = r.keys.first().and_then(|k| Key::parse(k)) else {
+            continue;
+        };
         let Some(pose) = poses.get(&x) else { continue };
         match &r.measurement {
             Measurement::GroundPlane { camera, normal, d } => {
                 let cam = world_from_camera(file, pose, *camera)?;
-                let Some(n_c) = Unit3::new(Vector3::from(*normal)) else { continue };
-                let n_w = Unit3::new(cam.rotation.act(n_c.vector())).ok_or(InitError::NotFinite(x))?;
+                let Some(n_c) = Unit3::new(Vector3::from(*normal)) else {
+                    continue;
+                };
+                let n_w =
+                    Unit3::new(cam.rotation.act(n_c.vector())).ok_or(InitError::NotFinite(x))?;
                 // n_c·p + d = 0 in the camera: the camera centre is d from the plane.
-                ground.entry(x).or_insert(Plane3::from_anchor(n_w, cam.translation, *d));
+                ground
+                    .entry(x)
+                    .or_insert(Plane3::from_anchor(n_w, cam.translation, *d));
             }
             Measurement::CornLine { camera, direction } => {
                 let cam = world_from_camera(file, pose, *camera)?;
@@ -148,11 +186,15 @@ pub fn plane_observations(file: &GraphFile, poses: &BTreeMap<Key, SE3>) -> Resul
     if lines.is_empty() {
         return Err(InitError::NoCornLine);
     }
-    Ok((ground, lines))
+    Ok(FrameObservations { ground, lines })
 }
 
 pub fn world_from_camera(file: &GraphFile, pose: &SE3, camera: usize) -> Result<SE3, InitError> {
-    let body_from_camera = file.cameras.get(camera).and_then(|c| c.body_from_camera()).ok_or(InitError::NoCamera { camera })?;
+    let body_from_camera = file
+        .cameras
+        .get(camera)
+        .and_then(|c| c.body_from_camera())
+        .ok_or(InitError::NoCamera { camera })?;
     Ok(pose.compose(&body_from_camera))
 }
 
@@ -165,25 +207,58 @@ pub fn corn_normal(ground_normal: &Vector3<f64>, line: &Vector3<f64>) -> Option<
 /// The paper's estimate from a graph file.
 pub fn paper_estimate(file: &GraphFile) -> Result<PaperEstimate, InitError> {
     let poses = odometry_poses(file)?;
-    let (ground_obs, lines) = plane_observations(file, &poses)?;
+    let FrameObservations {
+        ground: ground_obs,
+        lines,
+    } = plane_observations(file, &poses)?;
     // SfM distances per (camera, keyframe): the median over the frame's pairs.
     let mut distances: BTreeMap<usize, BTreeMap<Key, Vec<f64>>> = BTreeMap::new();
     for r in &file.factors {
-        if let Measurement::PlaneDistance { camera, distance, .. } = &r.measurement {
+        if let Measurement::PlaneDistance {
+            camera, distance, ..
+        } = &r.measurement
+        {
             if let Some(x) = r.keys.first().and_then(|k| Key::parse(k)) {
-                distances.entry(*camera).or_default().entry(x).or_default().push(*distance);
+                distances
+                    .entry(*camera)
+                    .or_default()
+                    .entry(x)
+                    .or_default()
+                    .push(*distance);
             }
         }
     }
     let distances: BTreeMap<usize, BTreeMap<Key, f64>> = distances
         .into_iter()
-        .map(|(c, m)| (c, m.into_iter().map(|(k, mut v)| (k, median(&mut v))).collect()))
+        .map(|(c, m)| {
+            (
+                c,
+                m.into_iter()
+                    .map(|(k, mut v)| (k, median(&mut v)))
+                    .collect(),
+            )
+        })
         .collect();
     let mut ground = BTreeMap::new();
     let mut corn = BTreeMap::new();
-    let mut sums: BTreeMap<Key, (Vector3<f64>, Vec<usize>, usize, Vec<Key>)> = BTreeMap::new();
+    // Per stalk: Σ points, the detections and keyframes they came from, the camera.
+    struct Track {
+        sum: Vector3<f64>,
+        detections: Vec<usize>,
+        frames: Vec<Key>,
+        camera: usize,
+    }
+    let mut sums: BTreeMap<Key, Track> = BTreeMap::new();
     for r in &file.factors {
-        let Measurement::StalkDetection { camera, detection, bbox, .. } = &r.measurement else { continue };
+        let Measurement::StalkDetection {
+            camera,
+            detection,
+            bbox,
+            ..
+        } = &r.measurement
+        else {
+            continue;
+        };
         let keys: Vec<Key> = r.keys.iter().filter_map(|k| Key::parse(k)).collect();
         let [x, s, ..] = keys[..] else { continue };
         let Some(pose) = poses.get(&x) else { continue };
@@ -195,7 +270,10 @@ pub fn paper_estimate(file: &GraphFile) -> Result<PaperEstimate, InitError> {
                 let cam = world_from_camera(file, pose, *camera)?;
                 let line = nearest(&lines, x).ok_or(InitError::NoCornLine)?;
                 let n = corn_normal(g.normal().vector(), &line).ok_or(InitError::NotFinite(x))?;
-                let d_p = distances.get(camera).and_then(|m| nearest(m, x)).ok_or(InitError::NoPlaneDistance(*camera))?;
+                let d_p = distances
+                    .get(camera)
+                    .and_then(|m| nearest(m, x))
+                    .ok_or(InitError::NoPlaneDistance(*camera))?;
                 let p = Plane3::from_anchor(n, cam.translation, d_p);
                 corn.insert((x, *camera), p);
                 p
@@ -211,18 +289,47 @@ pub fn paper_estimate(file: &GraphFile) -> Result<PaperEstimate, InitError> {
         if !(lambda > 0.0 && lambda.is_finite()) {
             continue;
         }
-        let entry = sums.entry(s).or_insert((Vector3::zeros(), Vec::new(), *camera, Vec::new()));
-        entry.0 += cam.translation + ray * lambda;
-        entry.1.push(*detection);
-        entry.3.push(x);
+        let track = sums.entry(s).or_insert(Track {
+            sum: Vector3::zeros(),
+            detections: Vec::new(),
+            frames: Vec::new(),
+            camera: *camera,
+        });
+        track.sum += cam.translation + ray * lambda;
+        track.detections.push(*detection);
+        track.frames.push(x);
     }
     let mut stalks = BTreeMap::new();
-    for (s, (sum, detections, camera, frames)) in sums {
+    for (
+        s,
+        Track {
+            sum,
+            detections,
+            frames,
+            camera,
+        },
+    ) in sums
+    {
         let centroid = sum / detections.len() as f64;
         // Every frame of a track had its ground plane stored above.
-        let Some(g) = ground.get(&frames[frames.len() / 2]) else { continue };
+        let Some(g) = ground.get(&frames[frames.len() / 2]) else {
+            continue;
+        };
         let ground_point = centroid - g.normal().vector() * g.distance(&centroid);
-        stalks.insert(s, PaperStalk { centroid, ground_point, detections, camera });
+        stalks.insert(
+            s,
+            PaperStalk {
+                centroid,
+                ground_point,
+                detections,
+                camera,
+            },
+        );
     }
-    Ok(PaperEstimate { poses, ground, corn, stalks })
+    Ok(PaperEstimate {
+        poses,
+        ground,
+        corn,
+        stalks,
+    })
 }

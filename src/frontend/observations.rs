@@ -8,8 +8,8 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::graph::Camera;
 use crate::graph::io::PoseRecord;
+use crate::graph::Camera;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Measurements {

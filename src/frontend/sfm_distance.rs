@@ -56,7 +56,11 @@ pub enum SfmError {
     #[error("the cameras moved {moved:.4} m between the frames, below the {threshold} m threshold: no parallax to triangulate")]
     SmallTranslation { moved: f64, threshold: f64 },
     #[error("{inliers} of {matches} matches agree on a plane distance, below the {needed} needed")]
-    TooFewInliers { inliers: usize, matches: usize, needed: usize },
+    TooFewInliers {
+        inliers: usize,
+        matches: usize,
+        needed: usize,
+    },
     #[error("the plane normal or the relative pose is not finite")]
     NotFinite,
 }
@@ -78,7 +82,8 @@ impl MatchModel {
     }
 
     fn error(&self, d: f64) -> f64 {
-        self.reprojection(d).map_or(f64::INFINITY, |p| (p - self.observed).norm())
+        self.reprojection(d)
+            .map_or(f64::INFINITY, |p| (p - self.observed).norm())
     }
 
     /// d from this match alone: least squares of u₂(d·l₂ + s₂) = d·l₀ + s₀ and the v row.
@@ -115,12 +120,20 @@ pub fn estimate_plane_distance(
     normal: &Vector3<f64>,
     options: &SfmOptions,
 ) -> Result<SfmEstimate, SfmError> {
-    if !(r_21.iter().chain(c_21.iter()).chain(normal.iter()).all(|v| v.is_finite())) {
+    if !(r_21
+        .iter()
+        .chain(c_21.iter())
+        .chain(normal.iter())
+        .all(|v| v.is_finite()))
+    {
         return Err(SfmError::NotFinite);
     }
     let moved = c_21.norm(); // ‖c‖ = distance between the centres
     if !(moved >= options.min_translation_m) {
-        return Err(SfmError::SmallTranslation { moved, threshold: options.min_translation_m });
+        return Err(SfmError::SmallTranslation {
+            moved,
+            threshold: options.min_translation_m,
+        });
     }
     let kk = k.matrix();
     let s = kk * c_21;
@@ -138,7 +151,11 @@ pub fn estimate_plane_distance(
             })
         })
         .collect();
-    let too_few = |inliers| SfmError::TooFewInliers { inliers, matches: pairs.len(), needed: options.min_inliers };
+    let too_few = |inliers| SfmError::TooFewInliers {
+        inliers,
+        matches: pairs.len(),
+        needed: options.min_inliers,
+    };
     // One-point RANSAC over every match as a hypothesis (deterministic, and cheap
     // at tens of matches per pair); ties go to the smaller total error.
     let mut best: Option<(usize, f64, f64)> = None;
@@ -149,7 +166,11 @@ pub fn estimate_plane_distance(
         }
         let (count, total) = models.iter().fold((0, 0.0), |(c, t), o| {
             let e = o.error(d);
-            if e < options.inlier_px { (c + 1, t + e) } else { (c, t) }
+            if e < options.inlier_px {
+                (c + 1, t + e)
+            } else {
+                (c, t)
+            }
         });
         let better = match best {
             None => true,
@@ -159,12 +180,17 @@ pub fn estimate_plane_distance(
             best = Some((count, total, d));
         }
     }
-    let Some((count, _, mut d)) = best else { return Err(too_few(0)) };
+    let Some((count, _, mut d)) = best else {
+        return Err(too_few(0));
+    };
     if count < options.min_inliers {
         return Err(too_few(count));
     }
     // Gauss-Newton on the inliers of the best hypothesis (1-D normal equations).
-    let inliers: Vec<&MatchModel> = models.iter().filter(|m| m.error(d) < options.inlier_px).collect();
+    let inliers: Vec<&MatchModel> = models
+        .iter()
+        .filter(|m| m.error(d) < options.inlier_px)
+        .collect();
     let mut jtj = 0.0;
     for _ in 0..10 {
         let (mut jte, mut h) = (0.0, 0.0);
@@ -187,7 +213,11 @@ pub fn estimate_plane_distance(
     let sse: f64 = inliers.iter().map(|m| m.error(d).powi(2)).sum();
     let n = inliers.len();
     let dof = (2 * n).saturating_sub(1).max(1) as f64;
-    let sigma = if jtj > 0.0 { (sse / dof / jtj).sqrt() } else { f64::INFINITY };
+    let sigma = if jtj > 0.0 {
+        (sse / dof / jtj).sqrt()
+    } else {
+        f64::INFINITY
+    };
     Ok(SfmEstimate {
         distance: d,
         sigma,
@@ -204,7 +234,14 @@ mod tests {
     use crate::graph::SO3;
 
     /// Matches of points on the plane n·X + d = 0 (camera 1), seen after (R, c).
-    fn synthetic(n: &Vector3<f64>, d: f64, r: &Matrix3<f64>, c: &Vector3<f64>, count: usize, noise: f64) -> Vec<[f64; 4]> {
+    fn synthetic(
+        n: &Vector3<f64>,
+        d: f64,
+        r: &Matrix3<f64>,
+        c: &Vector3<f64>,
+        count: usize,
+        noise: f64,
+    ) -> Vec<[f64; 4]> {
         let k = Intrinsics::d435_640x480();
         (0..count)
             .filter_map(|i| {
@@ -229,7 +266,15 @@ mod tests {
     fn recovers_the_distance_of_exact_matches() {
         let (n, r, c) = setup();
         let pairs = synthetic(&n, 0.37, &r, &c, 30, 0.0);
-        let est = estimate_plane_distance(&pairs, &Intrinsics::d435_640x480(), &r, &c, &n, &SfmOptions::default()).unwrap();
+        let est = estimate_plane_distance(
+            &pairs,
+            &Intrinsics::d435_640x480(),
+            &r,
+            &c,
+            &n,
+            &SfmOptions::default(),
+        )
+        .unwrap();
         assert!((est.distance - 0.37).abs() < 1e-10, "{est:?}");
         assert_eq!(est.inliers, 30);
     }
@@ -241,7 +286,15 @@ mod tests {
         for (i, p) in pairs.iter_mut().enumerate().filter(|(i, _)| i % 3 == 0) {
             p[2] += 25.0 + i as f64; // matched to the wrong stalk
         }
-        let est = estimate_plane_distance(&pairs, &Intrinsics::d435_640x480(), &r, &c, &n, &SfmOptions::default()).unwrap();
+        let est = estimate_plane_distance(
+            &pairs,
+            &Intrinsics::d435_640x480(),
+            &r,
+            &c,
+            &n,
+            &SfmOptions::default(),
+        )
+        .unwrap();
         assert!((est.distance - 0.37).abs() < 2e-3, "{est:?}");
         assert!(est.inliers <= 27 && est.inliers >= 24, "{est:?}");
         assert!(est.sigma > 0.0 && est.sigma < 5e-3);
@@ -252,13 +305,33 @@ mod tests {
         let (n, r, _) = setup();
         let pairs = synthetic(&n, 0.37, &r, &Vector3::new(1e-4, 0.0, 0.0), 20, 0.0);
         let k = Intrinsics::d435_640x480();
-        let e = estimate_plane_distance(&pairs, &k, &r, &Vector3::zeros(), &n, &SfmOptions::default()).unwrap_err();
+        let e = estimate_plane_distance(
+            &pairs,
+            &k,
+            &r,
+            &Vector3::zeros(),
+            &n,
+            &SfmOptions::default(),
+        )
+        .unwrap_err();
         assert!(matches!(e, SfmError::SmallTranslation { .. }), "{e}");
         let c = Vector3::new(-0.06, 0.0, 0.0);
-        let junk: Vec<[f64; 4]> = (0..20).map(|i| [100.0 + i as f64 * 20.0, 200.0, 50.0 + (i * i) as f64 * 7.0, 300.0 - i as f64 * 11.0]).collect();
+        let junk: Vec<[f64; 4]> = (0..20)
+            .map(|i| {
+                [
+                    100.0 + i as f64 * 20.0,
+                    200.0,
+                    50.0 + (i * i) as f64 * 7.0,
+                    300.0 - i as f64 * 11.0,
+                ]
+            })
+            .collect();
         let e = estimate_plane_distance(&junk, &k, &r, &c, &n, &SfmOptions::default()).unwrap_err();
         assert!(matches!(e, SfmError::TooFewInliers { .. }), "{e}");
         let e = estimate_plane_distance(&[], &k, &r, &c, &n, &SfmOptions::default()).unwrap_err();
-        assert!(matches!(e, SfmError::TooFewInliers { inliers: 0, .. }), "{e}");
+        assert!(
+            matches!(e, SfmError::TooFewInliers { inliers: 0, .. }),
+            "{e}"
+        );
     }
 }

@@ -110,7 +110,9 @@ mod tests {
         // Looking along −y (body right) with z up: image right is body −x.
         let body_from_cam = mount(Vector3::zeros(), -Vector3::y(), Vector3::z()).unwrap();
         let k = Intrinsics::d435_640x480();
-        let ahead = body_from_cam.inverse().transform_point(&Vector3::new(0.1, -0.35, 0.0));
+        let ahead = body_from_cam
+            .inverse()
+            .transform_point(&Vector3::new(0.1, -0.35, 0.0));
         let px = k.project(&ahead).unwrap();
         assert!(px.x < k.cx, "a point ahead shows left of centre: {px}");
         let ray = k.ray(&px);

@@ -125,15 +125,23 @@ impl MapResult {
 
     pub fn read(path: &Path) -> Result<Self, MapError> {
         let name = path.display().to_string();
-        let err = |what: String| MapError::Result { path: name.clone(), what };
+        let err = |what: String| MapError::Result {
+            path: name.clone(),
+            what,
+        };
         let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
-        let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| err(format!("not JSON: {e}")))?;
+        let value: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| err(format!("not JSON: {e}")))?;
         if value.get("format").and_then(|f| f.as_str()) != Some(RESULT_FORMAT) {
-            return Err(err(format!("not a rowslam result file (format is not '{RESULT_FORMAT}')")));
+            return Err(err(format!(
+                "not a rowslam result file (format is not '{RESULT_FORMAT}')"
+            )));
         }
         match value.get("version").and_then(|v| v.as_u64()) {
             Some(v) if v <= RESULT_VERSION as u64 => {}
-            Some(v) => return Err(err(format!("result file version {v} is newer than this rowslam reads (up to {RESULT_VERSION})"))),
+            Some(v) => return Err(err(format!(
+                "result file version {v} is newer than this rowslam reads (up to {RESULT_VERSION})"
+            ))),
             None => return Err(err("missing 'version'".into())),
         }
         serde_json::from_value(value).map_err(|e| err(e.to_string()))
@@ -160,7 +168,10 @@ fn records_to_values(records: &[VariableRecord]) -> Values {
 }
 
 fn record(key: Key, value: &Value) -> Option<VariableRecord> {
-    Some(VariableRecord { key: key.to_string(), value: ValueRecord::from_value(value)? })
+    Some(VariableRecord {
+        key: key.to_string(),
+        value: ValueRecord::from_value(value)?,
+    })
 }
 
 /// The ground-plane key of each stalk (the third key of its detections).
@@ -168,7 +179,10 @@ fn stalk_ground_keys(file: &GraphFile) -> BTreeMap<Key, Key> {
     let mut out = BTreeMap::new();
     for r in &file.factors {
         if let Measurement::StalkDetection { .. } = r.measurement {
-            if let (Some(s), Some(g)) = (r.keys.get(1).and_then(|k| Key::parse(k)), r.keys.get(2).and_then(|k| Key::parse(k))) {
+            if let (Some(s), Some(g)) = (
+                r.keys.get(1).and_then(|k| Key::parse(k)),
+                r.keys.get(2).and_then(|k| Key::parse(k)),
+            ) {
                 out.entry(s).or_insert(g);
             }
         }
@@ -183,7 +197,11 @@ fn stalk_plane_keys(file: &GraphFile) -> BTreeMap<Key, (Key, f64)> {
         if r.kind != FactorKind::StalkOnPlane.name() {
             continue;
         }
-        if let (Some(s), Some(p), Some(sigma)) = (r.keys.first().and_then(|k| Key::parse(k)), r.keys.get(1).and_then(|k| Key::parse(k)), r.sigmas.first()) {
+        if let (Some(s), Some(p), Some(sigma)) = (
+            r.keys.first().and_then(|k| Key::parse(k)),
+            r.keys.get(1).and_then(|k| Key::parse(k)),
+            r.sigmas.first(),
+        ) {
             out.entry(s).or_insert((p, *sigma));
         }
     }
@@ -191,7 +209,13 @@ fn stalk_plane_keys(file: &GraphFile) -> BTreeMap<Key, (Key, f64)> {
 }
 
 /// Runs `config` on a graph file.
-pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &GraphSelection, solver: &SolverOptions) -> Result<MapResult, MapError> {
+pub fn run(
+    file: &GraphFile,
+    graph_name: &str,
+    config: Config,
+    selection: &GraphSelection,
+    solver: &SolverOptions,
+) -> Result<MapResult, MapError> {
     let start = Instant::now();
     let paper = initializer::paper_estimate(file)?;
     let paper_seconds = start.elapsed().as_secs_f64();
@@ -200,11 +224,21 @@ pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &Graph
         version: RESULT_VERSION,
         graph: graph_name.into(),
         config,
-        disabled: selection.disabled.iter().map(|k| k.name().to_string()).collect(),
+        disabled: selection
+            .disabled
+            .iter()
+            .map(|k| k.name().to_string())
+            .collect(),
         kernels: selection
             .kernels
             .iter()
-            .map(|(k, v)| format!("{}={}", k.name(), v.map_or("none".to_string(), |v| v.spec())))
+            .map(|(k, v)| {
+                format!(
+                    "{}={}",
+                    k.name(),
+                    v.map_or("none".to_string(), |v| v.spec())
+                )
+            })
             .collect(),
         poses: Vec::new(),
         planes: Vec::new(),
@@ -216,7 +250,11 @@ pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &Graph
     };
     match config {
         Config::Paper => {
-            result.poses = paper.poses.iter().filter_map(|(k, x)| record(*k, &Value::SE3(*x))).collect();
+            result.poses = paper
+                .poses
+                .iter()
+                .filter_map(|(k, x)| record(*k, &Value::SE3(*x)))
+                .collect();
             result.stalks = paper
                 .stalks
                 .iter()
@@ -249,7 +287,10 @@ pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &Graph
             });
             result.solve_seconds = report.total_seconds;
             if let Ok(costs) = graph.cost_by_kind(&solution.values) {
-                result.cost_by_kind = costs.into_iter().map(|(k, c)| (k.name().to_string(), c)).collect();
+                result.cost_by_kind = costs
+                    .into_iter()
+                    .map(|(k, c)| (k.name().to_string(), c))
+                    .collect();
             }
             // Variables the selection left out keep their initial values.
             let mut values = all.clone();
@@ -263,7 +304,9 @@ pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &Graph
                     ('x', _) => result.poses.extend(record(k, v)),
                     ('g' | 'p', _) => result.planes.extend(record(k, v)),
                     ('s', Value::Point3(s)) => {
-                        let Some(p) = paper.stalks.get(&k) else { continue };
+                        let Some(p) = paper.stalks.get(&k) else {
+                            continue;
+                        };
                         // The point on the axis at the paper centroid's height.
                         let ground = ground_of.get(&k).and_then(|g| values.value(*g));
                         let centroid = match ground {
@@ -280,10 +323,15 @@ pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &Graph
                             centroid: centroid.into(),
                             detections: p.detections.clone(),
                         };
-                        let off_plane = plane_of.get(&k).and_then(|(pk, sigma)| match values.value(*pk) {
-                            Some(Value::Plane3(plane)) => Some(plane.distance(s).abs() / sigma),
-                            _ => None,
-                        });
+                        let off_plane =
+                            plane_of
+                                .get(&k)
+                                .and_then(|(pk, sigma)| match values.value(*pk) {
+                                    Some(Value::Plane3(plane)) => {
+                                        Some(plane.distance(s).abs() / sigma)
+                                    }
+                                    _ => None,
+                                });
                         if off_plane.is_some_and(|z| z > REJECT_SIGMAS) {
                             result.rejected.push(estimate);
                         } else {
@@ -302,6 +350,13 @@ pub fn run(file: &GraphFile, graph_name: &str, config: Config, selection: &Graph
 pub fn parse_kinds(names: &[String]) -> Result<BTreeSet<FactorKind>, String> {
     names
         .iter()
-        .map(|n| FactorKind::from_name(n).ok_or_else(|| format!("unknown factor kind '{n}' (one of: {})", FactorKind::ALL.map(|k| k.name()).join(", "))))
+        .map(|n| {
+            FactorKind::from_name(n).ok_or_else(|| {
+                format!(
+                    "unknown factor kind '{n}' (one of: {})",
+                    FactorKind::ALL.map(|k| k.name()).join(", ")
+                )
+            })
+        })
         .collect()
 }

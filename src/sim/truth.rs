@@ -59,13 +59,25 @@ pub enum TruthError {
 impl Truth {
     pub fn read(path: &std::path::Path) -> Result<Truth, TruthError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|error| TruthError::Io { path: name.clone(), error })?;
-        let truth: Truth = serde_json::from_str(&text).map_err(|e| TruthError::Parse { path: name.clone(), message: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|error| TruthError::Io {
+            path: name.clone(),
+            error,
+        })?;
+        let truth: Truth = serde_json::from_str(&text).map_err(|e| TruthError::Parse {
+            path: name.clone(),
+            message: e.to_string(),
+        })?;
         if truth.format != TRUTH_FORMAT {
-            return Err(TruthError::Parse { path: name, message: format!("format is '{}', expected '{TRUTH_FORMAT}'", truth.format) });
+            return Err(TruthError::Parse {
+                path: name,
+                message: format!("format is '{}', expected '{TRUTH_FORMAT}'", truth.format),
+            });
         }
         if truth.version > TRUTH_VERSION {
-            return Err(TruthError::NewerVersion { path: name, found: truth.version });
+            return Err(TruthError::NewerVersion {
+                path: name,
+                found: truth.version,
+            });
         }
         Ok(truth)
     }

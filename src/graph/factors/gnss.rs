@@ -31,13 +31,19 @@ impl Factor for GnssFactor {
     fn residual_dim(&self) -> usize {
         3
     }
-    fn evaluate(&self, values: &[&Value], residual: &mut DVector<f64>, jacobian: Option<&mut DMatrix<f64>>) -> Result<(), FactorError> {
+    fn evaluate(
+        &self,
+        values: &[&Value],
+        residual: &mut DVector<f64>,
+        jacobian: Option<&mut DMatrix<f64>>,
+    ) -> Result<(), FactorError> {
         let x: &SE3 = variable(values, &self.keys, 0)?;
         let (antenna, d_d_theta) = point_to_world(x, &self.lever_arm);
         residual.copy_from(&(antenna - self.position));
         if let Some(j) = jacobian {
             j.fixed_view_mut::<3, 3>(0, 0).copy_from(&d_d_theta);
-            j.fixed_view_mut::<3, 3>(0, 3).copy_from(x.rotation.matrix());
+            j.fixed_view_mut::<3, 3>(0, 3)
+                .copy_from(x.rotation.matrix());
         }
         Ok(())
     }

@@ -24,7 +24,13 @@ pub struct GroundPlaneFactor {
 }
 
 impl GroundPlaneFactor {
-    pub fn new(pose: TypedKey<SE3>, plane: TypedKey<Plane3>, body_from_camera: SE3, normal: Unit3, d: f64) -> Self {
+    pub fn new(
+        pose: TypedKey<SE3>,
+        plane: TypedKey<Plane3>,
+        body_from_camera: SE3,
+        normal: Unit3,
+        d: f64,
+    ) -> Self {
         GroundPlaneFactor {
             keys: [pose.key(), plane.key()],
             body_from_camera,
@@ -38,7 +44,10 @@ impl GroundPlaneFactor {
         let n_b = x.rotation.matrix().transpose() * plane.normal().vector();
         let d_b = plane.distance(&x.translation);
         let rb = self.body_from_camera.rotation.matrix();
-        (rb.transpose() * n_b, d_b + n_b.dot(&self.body_from_camera.translation))
+        (
+            rb.transpose() * n_b,
+            d_b + n_b.dot(&self.body_from_camera.translation),
+        )
     }
 }
 
@@ -49,7 +58,12 @@ impl Factor for GroundPlaneFactor {
     fn residual_dim(&self) -> usize {
         3
     }
-    fn evaluate(&self, values: &[&Value], residual: &mut DVector<f64>, jacobian: Option<&mut DMatrix<f64>>) -> Result<(), FactorError> {
+    fn evaluate(
+        &self,
+        values: &[&Value],
+        residual: &mut DVector<f64>,
+        jacobian: Option<&mut DMatrix<f64>>,
+    ) -> Result<(), FactorError> {
         let x: &SE3 = variable(values, &self.keys, 0)?;
         let plane: &Plane3 = variable(values, &self.keys, 1)?;
         let (n_c, d_c) = self.predict(x, plane);
@@ -71,10 +85,13 @@ impl Factor for GroundPlaneFactor {
             let d_nc_d_normal = rb_t * rt * bp;
             let d_dc_d_theta = t_b.transpose() * d_n_b_d_theta;
             let d_dc_d_rho = n_b.transpose();
-            let d_dc_d_normal = (x.translation - plane.anchor()).transpose() * bp + t_b.transpose() * rt * bp;
-            j.fixed_view_mut::<2, 3>(0, 0).copy_from(&(bm.transpose() * d_nc_d_theta));
+            let d_dc_d_normal =
+                (x.translation - plane.anchor()).transpose() * bp + t_b.transpose() * rt * bp;
+            j.fixed_view_mut::<2, 3>(0, 0)
+                .copy_from(&(bm.transpose() * d_nc_d_theta));
             j.fixed_view_mut::<2, 3>(0, 3).fill(0.0);
-            j.fixed_view_mut::<2, 2>(0, 6).copy_from(&(bm.transpose() * d_nc_d_normal));
+            j.fixed_view_mut::<2, 2>(0, 6)
+                .copy_from(&(bm.transpose() * d_nc_d_normal));
             j[(0, 8)] = 0.0;
             j[(1, 8)] = 0.0;
             j.fixed_view_mut::<1, 3>(2, 0).copy_from(&d_dc_d_theta);
@@ -97,7 +114,12 @@ pub struct CornLineFactor {
 }
 
 impl CornLineFactor {
-    pub fn new(pose: TypedKey<SE3>, plane: TypedKey<Plane3>, body_from_camera: SE3, direction: Unit3) -> Self {
+    pub fn new(
+        pose: TypedKey<SE3>,
+        plane: TypedKey<Plane3>,
+        body_from_camera: SE3,
+        direction: Unit3,
+    ) -> Self {
         CornLineFactor {
             keys: [pose.key(), plane.key()],
             body_from_camera,
@@ -113,7 +135,12 @@ impl Factor for CornLineFactor {
     fn residual_dim(&self) -> usize {
         1
     }
-    fn evaluate(&self, values: &[&Value], residual: &mut DVector<f64>, jacobian: Option<&mut DMatrix<f64>>) -> Result<(), FactorError> {
+    fn evaluate(
+        &self,
+        values: &[&Value],
+        residual: &mut DVector<f64>,
+        jacobian: Option<&mut DMatrix<f64>>,
+    ) -> Result<(), FactorError> {
         let x: &SE3 = variable(values, &self.keys, 0)?;
         let plane: &Plane3 = variable(values, &self.keys, 1)?;
         let w = self.body_from_camera.rotation.act(&self.direction);
@@ -121,9 +148,11 @@ impl Factor for CornLineFactor {
         let n = plane.normal().vector();
         residual[0] = n.dot(&v);
         if let Some(j) = jacobian {
-            j.fixed_view_mut::<1, 3>(0, 0).copy_from(&(n.transpose() * d_v_d_theta));
+            j.fixed_view_mut::<1, 3>(0, 0)
+                .copy_from(&(n.transpose() * d_v_d_theta));
             j.fixed_view_mut::<1, 3>(0, 3).fill(0.0);
-            j.fixed_view_mut::<1, 2>(0, 6).copy_from(&(v.transpose() * plane.normal().basis()));
+            j.fixed_view_mut::<1, 2>(0, 6)
+                .copy_from(&(v.transpose() * plane.normal().basis()));
             j[(0, 8)] = 0.0;
         }
         Ok(())
@@ -140,7 +169,12 @@ pub struct PlaneDistanceFactor {
 }
 
 impl PlaneDistanceFactor {
-    pub fn new(pose: TypedKey<SE3>, plane: TypedKey<Plane3>, body_from_camera: SE3, distance: f64) -> Self {
+    pub fn new(
+        pose: TypedKey<SE3>,
+        plane: TypedKey<Plane3>,
+        body_from_camera: SE3,
+        distance: f64,
+    ) -> Self {
         PlaneDistanceFactor {
             keys: [pose.key(), plane.key()],
             body_from_camera,
@@ -156,7 +190,12 @@ impl Factor for PlaneDistanceFactor {
     fn residual_dim(&self) -> usize {
         1
     }
-    fn evaluate(&self, values: &[&Value], residual: &mut DVector<f64>, jacobian: Option<&mut DMatrix<f64>>) -> Result<(), FactorError> {
+    fn evaluate(
+        &self,
+        values: &[&Value],
+        residual: &mut DVector<f64>,
+        jacobian: Option<&mut DMatrix<f64>>,
+    ) -> Result<(), FactorError> {
         let x: &SE3 = variable(values, &self.keys, 0)?;
         let plane: &Plane3 = variable(values, &self.keys, 1)?;
         let (t_c, d_tc_d_theta) = point_to_world(x, &self.body_from_camera.translation);
@@ -164,9 +203,11 @@ impl Factor for PlaneDistanceFactor {
         if let Some(j) = jacobian {
             let n = plane.normal().vector();
             let d_r_d_rho: Matrix1x3<f64> = n.transpose() * x.rotation.matrix();
-            j.fixed_view_mut::<1, 3>(0, 0).copy_from(&(n.transpose() * d_tc_d_theta));
+            j.fixed_view_mut::<1, 3>(0, 0)
+                .copy_from(&(n.transpose() * d_tc_d_theta));
             j.fixed_view_mut::<1, 3>(0, 3).copy_from(&d_r_d_rho);
-            j.fixed_view_mut::<1, 2>(0, 6).copy_from(&((t_c - plane.anchor()).transpose() * plane.normal().basis()));
+            j.fixed_view_mut::<1, 2>(0, 6)
+                .copy_from(&((t_c - plane.anchor()).transpose() * plane.normal().basis()));
             j[(0, 8)] = 1.0;
         }
         Ok(())

@@ -29,13 +29,20 @@ impl Factor for PointOnPlaneFactor {
     fn residual_dim(&self) -> usize {
         1
     }
-    fn evaluate(&self, values: &[&Value], residual: &mut DVector<f64>, jacobian: Option<&mut DMatrix<f64>>) -> Result<(), FactorError> {
+    fn evaluate(
+        &self,
+        values: &[&Value],
+        residual: &mut DVector<f64>,
+        jacobian: Option<&mut DMatrix<f64>>,
+    ) -> Result<(), FactorError> {
         let s: &Point3 = variable(values, &self.keys, 0)?;
         let plane: &Plane3 = variable(values, &self.keys, 1)?;
         residual[0] = plane.distance(s);
         if let Some(j) = jacobian {
-            j.fixed_view_mut::<1, 3>(0, 0).copy_from(&plane.normal().vector().transpose());
-            j.fixed_view_mut::<1, 2>(0, 3).copy_from(&((s - plane.anchor()).transpose() * plane.normal().basis()));
+            j.fixed_view_mut::<1, 3>(0, 0)
+                .copy_from(&plane.normal().vector().transpose());
+            j.fixed_view_mut::<1, 2>(0, 3)
+                .copy_from(&((s - plane.anchor()).transpose() * plane.normal().basis()));
             j[(0, 5)] = 1.0;
         }
         Ok(())
@@ -63,15 +70,22 @@ impl Factor for PerpendicularPlanesFactor {
     fn residual_dim(&self) -> usize {
         1
     }
-    fn evaluate(&self, values: &[&Value], residual: &mut DVector<f64>, jacobian: Option<&mut DMatrix<f64>>) -> Result<(), FactorError> {
+    fn evaluate(
+        &self,
+        values: &[&Value],
+        residual: &mut DVector<f64>,
+        jacobian: Option<&mut DMatrix<f64>>,
+    ) -> Result<(), FactorError> {
         let a: &Plane3 = variable(values, &self.keys, 0)?;
         let b: &Plane3 = variable(values, &self.keys, 1)?;
         let (na, nb) = (a.normal().vector(), b.normal().vector());
         residual[0] = na.dot(nb);
         if let Some(j) = jacobian {
-            j.fixed_view_mut::<1, 2>(0, 0).copy_from(&(nb.transpose() * a.normal().basis()));
+            j.fixed_view_mut::<1, 2>(0, 0)
+                .copy_from(&(nb.transpose() * a.normal().basis()));
             j[(0, 2)] = 0.0;
-            j.fixed_view_mut::<1, 2>(0, 3).copy_from(&(na.transpose() * b.normal().basis()));
+            j.fixed_view_mut::<1, 2>(0, 3)
+                .copy_from(&(na.transpose() * b.normal().basis()));
             j[(0, 5)] = 0.0;
         }
         Ok(())
@@ -91,7 +105,12 @@ pub struct ParallelPlanesFactor {
 }
 
 impl ParallelPlanesFactor {
-    pub fn new(a: TypedKey<Plane3>, b: TypedKey<Plane3>, reference: Vector3<f64>, offset: f64) -> Self {
+    pub fn new(
+        a: TypedKey<Plane3>,
+        b: TypedKey<Plane3>,
+        reference: Vector3<f64>,
+        offset: f64,
+    ) -> Self {
         ParallelPlanesFactor {
             keys: [a.key(), b.key()],
             reference,
@@ -107,7 +126,12 @@ impl Factor for ParallelPlanesFactor {
     fn residual_dim(&self) -> usize {
         4
     }
-    fn evaluate(&self, values: &[&Value], residual: &mut DVector<f64>, jacobian: Option<&mut DMatrix<f64>>) -> Result<(), FactorError> {
+    fn evaluate(
+        &self,
+        values: &[&Value],
+        residual: &mut DVector<f64>,
+        jacobian: Option<&mut DMatrix<f64>>,
+    ) -> Result<(), FactorError> {
         let a: &Plane3 = variable(values, &self.keys, 0)?;
         let b: &Plane3 = variable(values, &self.keys, 1)?;
         let c = &self.reference;
@@ -119,9 +143,11 @@ impl Factor for ParallelPlanesFactor {
             let (ba, bb) = (a.normal().basis(), b.normal().basis());
             j.fixed_view_mut::<3, 2>(0, 0).copy_from(&ba);
             j.fixed_view_mut::<3, 2>(0, 3).copy_from(&(-bb));
-            j.fixed_view_mut::<1, 2>(3, 0).copy_from(&((c - a.anchor()).transpose() * ba));
+            j.fixed_view_mut::<1, 2>(3, 0)
+                .copy_from(&((c - a.anchor()).transpose() * ba));
             j[(3, 2)] = 1.0;
-            j.fixed_view_mut::<1, 2>(3, 3).copy_from(&(-((c - b.anchor()).transpose() * bb)));
+            j.fixed_view_mut::<1, 2>(3, 3)
+                .copy_from(&(-((c - b.anchor()).transpose() * bb)));
             j[(3, 5)] = -1.0;
         }
         Ok(())

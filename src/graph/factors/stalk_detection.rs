@@ -59,7 +59,12 @@ impl Factor for StalkDetectionFactor {
     fn residual_dim(&self) -> usize {
         1
     }
-    fn evaluate(&self, values: &[&Value], residual: &mut DVector<f64>, jacobian: Option<&mut DMatrix<f64>>) -> Result<(), FactorError> {
+    fn evaluate(
+        &self,
+        values: &[&Value],
+        residual: &mut DVector<f64>,
+        jacobian: Option<&mut DMatrix<f64>>,
+    ) -> Result<(), FactorError> {
         let x: &SE3 = variable(values, &self.keys, 0)?;
         let s: &Point3 = variable(values, &self.keys, 1)?;
         let ground: &Plane3 = variable(values, &self.keys, 2)?;
@@ -83,8 +88,8 @@ impl Factor for StalkDetectionFactor {
         let num = m.dot(&a);
         residual[0] = num / norm;
         if let Some(j) = jacobian {
-            let d_r_d_m: RowVector3<f64> =
-                a.transpose() / norm - RowVector3::new(l1 / fx, l2 / fy, 0.0) * (num / norm.powi(3));
+            let d_r_d_m: RowVector3<f64> = a.transpose() / norm
+                - RowVector3::new(l1 / fx, l2 / fy, 0.0) * (num / norm.powi(3));
             // m = p₀ × d: dm/dp₀ = −[d]×, dm/dd = [p₀]×.
             let d_m_d_p0: Matrix3<f64> = -hat(&d);
             let d_m_d_d: Matrix3<f64> = hat(&p0);

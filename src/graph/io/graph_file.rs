@@ -23,8 +23,8 @@ use crate::graph::factors::{
     StalkDetectionFactor,
 };
 use crate::graph::{
-    Camera, Factor, FactorGraph, FactorKind, Key, NoiseModel, Plane3, RobustKernel, TypedKey, Unit3,
-    Value, Values, SE3,
+    Camera, Factor, FactorGraph, FactorKind, Key, NoiseModel, Plane3, RobustKernel, TypedKey,
+    Unit3, Value, Values, SE3,
 };
 
 pub const GRAPH_FORMAT: &str = "rowslam-graph";
@@ -68,17 +68,27 @@ pub struct VariableRecord {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type")]
 pub enum ValueRecord {
-    SE3 { pose: PoseRecord },
-    Point3 { point: [f64; 3] },
+    SE3 {
+        pose: PoseRecord,
+    },
+    Point3 {
+        point: [f64; 3],
+    },
     /// n·(x − anchor) + anchor_distance = 0.
-    Plane3 { normal: [f64; 3], anchor: [f64; 3], anchor_distance: f64 },
+    Plane3 {
+        normal: [f64; 3],
+        anchor: [f64; 3],
+        anchor_distance: f64,
+    },
 }
 
 impl ValueRecord {
     pub fn from_value(value: &Value) -> Option<Self> {
         Some(match value {
             Value::SE3(x) => ValueRecord::SE3 { pose: x.into() },
-            Value::Point3(p) => ValueRecord::Point3 { point: [p.x, p.y, p.z] },
+            Value::Point3(p) => ValueRecord::Point3 {
+                point: [p.x, p.y, p.z],
+            },
             Value::Plane3(p) => ValueRecord::Plane3 {
                 normal: (*p.normal().vector()).into(),
                 anchor: (*p.anchor()).into(),
@@ -93,9 +103,17 @@ impl ValueRecord {
         Some(match self {
             ValueRecord::SE3 { pose } => Value::SE3(pose.to_se3()?),
             ValueRecord::Point3 { point } if finite(point) => Value::Point3(Vector3::from(*point)),
-            ValueRecord::Plane3 { normal, anchor, anchor_distance } if finite(anchor) && anchor_distance.is_finite() => {
+            ValueRecord::Plane3 {
+                normal,
+                anchor,
+                anchor_distance,
+            } if finite(anchor) && anchor_distance.is_finite() => {
                 let n = Unit3::new(Vector3::from(*normal))?;
-                Value::Plane3(Plane3::from_anchor(n, Vector3::from(*anchor), *anchor_distance))
+                Value::Plane3(Plane3::from_anchor(
+                    n,
+                    Vector3::from(*anchor),
+                    *anchor_distance,
+                ))
             }
             _ => return None,
         })
@@ -125,11 +143,21 @@ pub enum Measurement {
     /// [x]: the pose.
     PosePrior { pose: PoseRecord },
     /// [x, g]: the plane in camera coordinates.
-    GroundPlane { camera: usize, normal: [f64; 3], d: f64 },
+    GroundPlane {
+        camera: usize,
+        normal: [f64; 3],
+        d: f64,
+    },
     /// [x, p]: the row direction in camera coordinates.
     CornLine { camera: usize, direction: [f64; 3] },
     /// [x, s, g]: the box of detection `detection` (id) at keyframe `frame`.
-    StalkDetection { camera: usize, frame: usize, detection: usize, track: u64, bbox: [f64; 4] },
+    StalkDetection {
+        camera: usize,
+        frame: usize,
+        detection: usize,
+        track: u64,
+        bbox: [f64; 4],
+    },
     /// [s, plane]: the point lies on the plane.
     PointOnPlane,
     /// [p, g]: the planes are perpendicular.
@@ -137,9 +165,16 @@ pub enum Measurement {
     /// [a, b]: same normal, (a − b) distance at `reference` = `offset`.
     ParallelPlanes { reference: [f64; 3], offset: f64 },
     /// [x, p]: the plane's distance from camera `camera` at x, from SfM with frame `partner`.
-    PlaneDistance { camera: usize, distance: f64, partner: usize },
+    PlaneDistance {
+        camera: usize,
+        distance: f64,
+        partner: usize,
+    },
     /// [x]: antenna at `lever_arm` (body) is at `position` (ENU).
-    Gnss { lever_arm: [f64; 3], position: [f64; 3] },
+    Gnss {
+        lever_arm: [f64; 3],
+        position: [f64; 3],
+    },
 }
 
 /// Which records to use and how: the ablation and kernel switches.
@@ -165,7 +200,10 @@ impl GraphFile {
     /// Reads and checks a graph file: format, version, keys, cameras, numbers.
     pub fn read(path: &Path) -> Result<Self, GraphFileError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|error| GraphFileError::Io { path: name.clone(), error })?;
+        let text = std::fs::read_to_string(path).map_err(|error| GraphFileError::Io {
+            path: name.clone(),
+            error,
+        })?;
         Self::parse(&text, &name)
     }
 
@@ -178,17 +216,36 @@ impl GraphFile {
             format: Option<String>,
             version: Option<u32>,
         }
-        let header: Header = serde_json::from_str(text).map_err(|e| GraphFileError::Parse { path: name.into(), message: e.to_string() })?;
+        let header: Header = serde_json::from_str(text).map_err(|e| GraphFileError::Parse {
+            path: name.into(),
+            message: e.to_string(),
+        })?;
         let format = header.format.unwrap_or_default();
         if format != GRAPH_FORMAT {
-            return Err(GraphFileError::Format { path: name.into(), found: format });
+            return Err(GraphFileError::Format {
+                path: name.into(),
+                found: format,
+            });
         }
         match header.version {
-            Some(v) if v > GRAPH_VERSION => return Err(GraphFileError::NewerVersion { path: name.into(), found: v }),
+            Some(v) if v > GRAPH_VERSION => {
+                return Err(GraphFileError::NewerVersion {
+                    path: name.into(),
+                    found: v,
+                })
+            }
             Some(_) => {}
-            None => return Err(GraphFileError::Parse { path: name.into(), message: "missing 'version'".into() }),
+            None => {
+                return Err(GraphFileError::Parse {
+                    path: name.into(),
+                    message: "missing 'version'".into(),
+                })
+            }
         }
-        let file: GraphFile = serde_json::from_str(text).map_err(|e| GraphFileError::Parse { path: name.into(), message: e.to_string() })?;
+        let file: GraphFile = serde_json::from_str(text).map_err(|e| GraphFileError::Parse {
+            path: name.into(),
+            message: e.to_string(),
+        })?;
         file.check(name)?;
         Ok(file)
     }
@@ -200,11 +257,21 @@ impl GraphFile {
 
     pub fn insert(&mut self, key: Key, value: &Value) {
         if let Some(value) = ValueRecord::from_value(value) {
-            self.variables.push(VariableRecord { key: key.to_string(), value });
+            self.variables.push(VariableRecord {
+                key: key.to_string(),
+                value,
+            });
         }
     }
 
-    pub fn add(&mut self, kind: FactorKind, keys: &[Key], measurement: Measurement, sigmas: Vec<f64>, kernel: Option<RobustKernel>) {
+    pub fn add(
+        &mut self,
+        kind: FactorKind,
+        keys: &[Key],
+        measurement: Measurement,
+        sigmas: Vec<f64>,
+        kernel: Option<RobustKernel>,
+    ) {
         self.factors.push(FactorRecord {
             kind: kind.name().to_string(),
             keys: keys.iter().map(|k| k.to_string()).collect(),
@@ -218,8 +285,14 @@ impl GraphFile {
     pub fn values(&self) -> Result<Values, GraphFileError> {
         let mut values = Values::new();
         for (i, v) in self.variables.iter().enumerate() {
-            let key = Key::parse(&v.key).ok_or_else(|| self.invalid(format!("variable {i}: bad key '{}'", v.key)))?;
-            let value = v.value.to_value().ok_or_else(|| self.invalid(format!("variable {}: a number is not finite or a normal/quaternion is zero", v.key)))?;
+            let key = Key::parse(&v.key)
+                .ok_or_else(|| self.invalid(format!("variable {i}: bad key '{}'", v.key)))?;
+            let value = v.value.to_value().ok_or_else(|| {
+                self.invalid(format!(
+                    "variable {}: a number is not finite or a normal/quaternion is zero",
+                    v.key
+                ))
+            })?;
             if values.insert_value(key, value).is_some() {
                 return Err(self.invalid(format!("variable {} appears twice", v.key)));
             }
@@ -228,28 +301,43 @@ impl GraphFile {
     }
 
     fn invalid(&self, what: String) -> GraphFileError {
-        GraphFileError::Invalid { path: String::new(), what }
+        GraphFileError::Invalid {
+            path: String::new(),
+            what,
+        }
     }
 
     /// The factors the selection keeps, as a graph.
     pub fn to_graph(&self, selection: &GraphSelection) -> Result<FactorGraph, GraphFileError> {
         let mut graph = FactorGraph::new();
         for (i, record) in self.factors.iter().enumerate() {
-            let kind = FactorKind::from_name(&record.kind).ok_or_else(|| self.invalid(format!("factor {i}: unknown kind '{}'", record.kind)))?;
+            let kind = FactorKind::from_name(&record.kind).ok_or_else(|| {
+                self.invalid(format!("factor {i}: unknown kind '{}'", record.kind))
+            })?;
             if selection.disabled.contains(&kind) {
                 continue;
             }
-            let factor = self.factor(record).map_err(|what| self.invalid(format!("factor {i} ({kind}): {what}")))?;
-            let noise = NoiseModel::diagonal(&record.sigmas).map_err(|e| self.invalid(format!("factor {i} ({kind}): {e}")))?;
+            let factor = self
+                .factor(record)
+                .map_err(|what| self.invalid(format!("factor {i} ({kind}): {what}")))?;
+            let noise = NoiseModel::diagonal(&record.sigmas)
+                .map_err(|e| self.invalid(format!("factor {i} ({kind}): {e}")))?;
             let mut kernel = match &record.kernel {
-                Some(spec) => Some(RobustKernel::parse(spec).map_err(|e| self.invalid(format!("factor {i} ({kind}): {e}")))?),
+                Some(spec) => Some(
+                    RobustKernel::parse(spec)
+                        .map_err(|e| self.invalid(format!("factor {i} ({kind}): {e}")))?,
+                ),
                 None => None,
             };
             if let Some((_, k)) = selection.kernels.iter().rev().find(|(k, _)| *k == kind) {
                 kernel = *k;
             }
             if noise.dim() != factor.residual_dim() {
-                return Err(self.invalid(format!("factor {i} ({kind}): {} sigmas for a residual of {}", noise.dim(), factor.residual_dim())));
+                return Err(self.invalid(format!(
+                    "factor {i} ({kind}): {} sigmas for a residual of {}",
+                    noise.dim(),
+                    factor.residual_dim()
+                )));
             }
             graph.add_boxed(factor, noise, kernel, kind);
         }
@@ -257,57 +345,118 @@ impl GraphFile {
     }
 
     fn camera(&self, index: usize) -> Result<(SE3, Pinhole), String> {
-        let camera = self.cameras.get(index).ok_or_else(|| format!("camera {index} does not exist ({} cameras)", self.cameras.len()))?;
-        let pose = camera.body_from_camera().ok_or_else(|| format!("camera '{}' has a bad body_from_camera", camera.name))?;
+        let camera = self.cameras.get(index).ok_or_else(|| {
+            format!(
+                "camera {index} does not exist ({} cameras)",
+                self.cameras.len()
+            )
+        })?;
+        let pose = camera
+            .body_from_camera()
+            .ok_or_else(|| format!("camera '{}' has a bad body_from_camera", camera.name))?;
         let k = camera.intrinsics;
         if !k.is_valid() {
             return Err(format!("camera '{}' has bad intrinsics", camera.name));
         }
-        Ok((pose, Pinhole { fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy }))
+        Ok((
+            pose,
+            Pinhole {
+                fx: k.fx,
+                fy: k.fy,
+                cx: k.cx,
+                cy: k.cy,
+            },
+        ))
     }
 
     /// Builds the factor of one record, checking its keys' count and letters.
     fn factor(&self, record: &FactorRecord) -> Result<Box<dyn Factor>, String> {
-        let keys: Vec<Key> = record.keys.iter().map(|k| Key::parse(k).ok_or_else(|| format!("bad key '{k}'"))).collect::<Result<_, _>>()?;
+        let keys: Vec<Key> = record
+            .keys
+            .iter()
+            .map(|k| Key::parse(k).ok_or_else(|| format!("bad key '{k}'")))
+            .collect::<Result<_, _>>()?;
         let want = |letters: &str| -> Result<(), String> {
             let got: String = keys.iter().map(|k| k.letter()).collect();
             // 'g' or 'p' both name planes; a PointOnPlane takes either.
             let ok = got.len() == letters.len()
-                && got.chars().zip(letters.chars()).all(|(g, w)| g == w || (w == '*' && (g == 'g' || g == 'p')));
-            if ok { Ok(()) } else { Err(format!("keys {:?} do not fit (expected letters '{letters}', '*' = g or p)", record.keys)) }
+                && got
+                    .chars()
+                    .zip(letters.chars())
+                    .all(|(g, w)| g == w || (w == '*' && (g == 'g' || g == 'p')));
+            if ok {
+                Ok(())
+            } else {
+                Err(format!(
+                    "keys {:?} do not fit (expected letters '{letters}', '*' = g or p)",
+                    record.keys
+                ))
+            }
         };
-        let finite = |v: &[f64]| if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err("a number is not finite".to_string()) };
+        let finite = |v: &[f64]| {
+            if v.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err("a number is not finite".to_string())
+            }
+        };
         let pose = |k: Key| TypedKey::<SE3>::from_key(k);
         let plane = |k: Key| TypedKey::<Plane3>::from_key(k);
         let point = |k: Key| TypedKey::<Vector3<f64>>::from_key(k);
         Ok(match &record.measurement {
             Measurement::Between { relative } => {
                 want("xx")?;
-                Box::new(BetweenSE3::new(pose(keys[0]), pose(keys[1]), relative.to_se3().ok_or("bad relative pose")?))
+                Box::new(BetweenSE3::new(
+                    pose(keys[0]),
+                    pose(keys[1]),
+                    relative.to_se3().ok_or("bad relative pose")?,
+                ))
             }
             Measurement::PosePrior { pose: p } => {
                 want("x")?;
-                Box::new(PriorSE3::new(pose(keys[0]), p.to_se3().ok_or("bad prior pose")?))
+                Box::new(PriorSE3::new(
+                    pose(keys[0]),
+                    p.to_se3().ok_or("bad prior pose")?,
+                ))
             }
             Measurement::GroundPlane { camera, normal, d } => {
                 want("xg")?;
                 finite(&[*d])?;
                 let (body_from_camera, _) = self.camera(*camera)?;
                 let n = Unit3::new(Vector3::from(*normal)).ok_or("normal is zero or not finite")?;
-                Box::new(GroundPlaneFactor::new(pose(keys[0]), plane(keys[1]), body_from_camera, n, *d))
+                Box::new(GroundPlaneFactor::new(
+                    pose(keys[0]),
+                    plane(keys[1]),
+                    body_from_camera,
+                    n,
+                    *d,
+                ))
             }
             Measurement::CornLine { camera, direction } => {
                 want("xp")?;
                 let (body_from_camera, _) = self.camera(*camera)?;
-                let v = Unit3::new(Vector3::from(*direction)).ok_or("direction is zero or not finite")?;
-                Box::new(CornLineFactor::new(pose(keys[0]), plane(keys[1]), body_from_camera, v))
+                let v = Unit3::new(Vector3::from(*direction))
+                    .ok_or("direction is zero or not finite")?;
+                Box::new(CornLineFactor::new(
+                    pose(keys[0]),
+                    plane(keys[1]),
+                    body_from_camera,
+                    v,
+                ))
             }
             Measurement::StalkDetection { camera, bbox, .. } => {
                 want("xsg")?;
                 finite(bbox)?;
                 let (body_from_camera, k) = self.camera(*camera)?;
                 let centre = Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]));
-                Box::new(StalkDetectionFactor::new(pose(keys[0]), point(keys[1]), plane(keys[2]), body_from_camera, k, centre))
+                Box::new(StalkDetectionFactor::new(
+                    pose(keys[0]),
+                    point(keys[1]),
+                    plane(keys[2]),
+                    body_from_camera,
+                    k,
+                    centre,
+                ))
             }
             Measurement::PointOnPlane => {
                 want("s*")?;
@@ -315,25 +464,47 @@ impl GraphFile {
             }
             Measurement::Perpendicular => {
                 want("**")?;
-                Box::new(PerpendicularPlanesFactor::new(plane(keys[0]), plane(keys[1])))
+                Box::new(PerpendicularPlanesFactor::new(
+                    plane(keys[0]),
+                    plane(keys[1]),
+                ))
             }
             Measurement::ParallelPlanes { reference, offset } => {
                 want("**")?;
                 finite(reference)?;
                 finite(&[*offset])?;
-                Box::new(ParallelPlanesFactor::new(plane(keys[0]), plane(keys[1]), Vector3::from(*reference), *offset))
+                Box::new(ParallelPlanesFactor::new(
+                    plane(keys[0]),
+                    plane(keys[1]),
+                    Vector3::from(*reference),
+                    *offset,
+                ))
             }
-            Measurement::PlaneDistance { camera, distance, .. } => {
+            Measurement::PlaneDistance {
+                camera, distance, ..
+            } => {
                 want("xp")?;
                 finite(&[*distance])?;
                 let (body_from_camera, _) = self.camera(*camera)?;
-                Box::new(PlaneDistanceFactor::new(pose(keys[0]), plane(keys[1]), body_from_camera, *distance))
+                Box::new(PlaneDistanceFactor::new(
+                    pose(keys[0]),
+                    plane(keys[1]),
+                    body_from_camera,
+                    *distance,
+                ))
             }
-            Measurement::Gnss { lever_arm, position } => {
+            Measurement::Gnss {
+                lever_arm,
+                position,
+            } => {
                 want("x")?;
                 finite(lever_arm)?;
                 finite(position)?;
-                Box::new(GnssFactor::new(pose(keys[0]), Vector3::from(*lever_arm), Vector3::from(*position)))
+                Box::new(GnssFactor::new(
+                    pose(keys[0]),
+                    Vector3::from(*lever_arm),
+                    Vector3::from(*position),
+                ))
             }
         })
     }
@@ -341,14 +512,23 @@ impl GraphFile {
     /// Checks everything `to_graph` and `values` would, naming the file.
     fn check(&self, name: &str) -> Result<(), GraphFileError> {
         let rename = |e: GraphFileError| match e {
-            GraphFileError::Invalid { what, .. } => GraphFileError::Invalid { path: name.into(), what },
+            GraphFileError::Invalid { what, .. } => GraphFileError::Invalid {
+                path: name.into(),
+                what,
+            },
             other => other,
         };
         let values = self.values().map_err(rename)?;
         let graph = self.to_graph(&GraphSelection::default()).map_err(rename)?;
         for (i, entry) in graph.entries().iter().enumerate() {
             if let Some(k) = entry.factor.keys().iter().find(|k| !values.contains(**k)) {
-                return Err(GraphFileError::Invalid { path: name.into(), what: format!("factor {i} ({}) uses {k}, which has no initial value", entry.kind) });
+                return Err(GraphFileError::Invalid {
+                    path: name.into(),
+                    what: format!(
+                        "factor {i} ({}) uses {k}, which has no initial value",
+                        entry.kind
+                    ),
+                });
             }
         }
         Ok(())

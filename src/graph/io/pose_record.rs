@@ -26,7 +26,11 @@ impl PoseRecord {
     pub fn to_se3(&self) -> Option<SE3> {
         let [w, x, y, z] = self.quaternion;
         let norm = (w * w + x * x + y * y + z * z).sqrt();
-        let finite = self.translation.iter().chain(&self.quaternion).all(|v| v.is_finite());
+        let finite = self
+            .translation
+            .iter()
+            .chain(&self.quaternion)
+            .all(|v| v.is_finite());
         if !finite || norm < 1e-6 {
             return None;
         }
