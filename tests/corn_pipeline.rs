@@ -209,3 +209,31 @@ fn an_existing_run_folder_is_kept_unless_forced() {
     assert!(dir.join("graph.json").exists() && !dir.join("notes.txt").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// In the consistent preset every measurement is drawn from the Gaussian its record
+/// reports, so at the optimum the whitened residuals of the kinds that the unknowns
+/// barely absorb have unit variance, and the whole cost is χ² with m − n degrees
+/// of freedom (the SfM distances are the one kind not drawn from a Gaussian).
+#[test]
+fn the_consistent_preset_fits_its_noise_models() {
+    let r = sim("consistent", 3, 20.0, &[]);
+    let (file, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
+    let mut selection = GraphSelection::default();
+    for kind in [rowslam::graph::FactorKind::StalkDetection, rowslam::graph::FactorKind::SfmDistance] {
+        selection.kernels.push((kind, None));
+    }
+    let map = run(&file, "graph.json", Config::Joint, &selection, &SolverOptions::default()).unwrap();
+    let residuals = |kind: &str| -> usize { file.factors.iter().filter(|f| f.kind == kind).map(|f| f.sigmas.len()).sum() };
+    for kind in ["ground_plane", "corn_line"] {
+        let chi2 = 2.0 * map.cost_by_kind[kind] / residuals(kind) as f64;
+        assert!((0.85..1.15).contains(&chi2), "{kind}: 2F/m = {chi2}");
+    }
+    let m: usize = file.factors.iter().map(|f| f.sigmas.len()).sum();
+    let n: usize = file.variables.iter().map(|v| match v.value {
+        rowslam::graph::io::graph_file::ValueRecord::SE3 { .. } => 6,
+        _ => 3,
+    }).sum();
+    let total: f64 = map.cost_by_kind.values().sum();
+    let ratio = 2.0 * total / (m - n) as f64;
+    assert!((0.8..1.25).contains(&ratio), "2F/(m − n) = {ratio}");
+}

@@ -58,7 +58,7 @@ impl Default for BuilderOptions {
             perpendicular_sigma: 0.02,
             parallel_sigmas: [0.02, 0.03],
             smoothness_sigmas: [0.02, 0.01],
-            sfm_sigma_floor: 0.015,
+            sfm_sigma_floor: 0.025,
             detection_kernel: Some(RobustKernel::Cauchy(3.0)),
             sfm_kernel: Some(RobustKernel::Huber(1.345)),
             sfm: SfmOptions::default(),
