@@ -16,15 +16,18 @@ pub struct RunFolder {
 }
 
 impl RunFolder {
-    /// Simulates `scenario` with `seed` and builds its graph with plane segments of
-    /// `segment_m` metres and the field's row spacing.
-    pub fn simulate(scenario: &Scenario, seed: u64, segment_m: f64) -> anyhow::Result<RunFolder> {
+    /// Simulates `scenario` with `seed` and builds its graph with `options`, with
+    /// the field's row spacing as the nominal one.
+    pub fn simulate(
+        scenario: &Scenario,
+        seed: u64,
+        options: &BuilderOptions,
+    ) -> anyhow::Result<RunFolder> {
         scenario.validate()?;
         let run = simulate(scenario, seed)?;
         let options = BuilderOptions {
-            segment_m,
             row_spacing_m: Some(run.truth.row_spacing_m),
-            ..Default::default()
+            ..options.clone()
         };
         let (graph, report) = build_graph(&run.measurements, &options)?;
         let files = vec![

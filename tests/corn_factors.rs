@@ -221,3 +221,58 @@ fn gnss_jacobian_matches_numerical() {
         check(&f, &[Value::SE3(x)]);
     }
 }
+
+#[test]
+fn extrinsic_refinement_jacobians_match_numerical() {
+    use rowslam::graph::factors::WithExtrinsic;
+    use rowslam::graph::key::E;
+    let mut rng = ChaCha8Rng::seed_from_u64(16);
+    let k = Pinhole {
+        fx: 615.0,
+        fy: 615.0,
+        cx: 320.0,
+        cy: 240.0,
+    };
+    for case in 0..50 {
+        let far = if case % 2 == 0 { 0.0 } else { 500.0 };
+        let x = body_pose(&mut rng, far);
+        let e = side_camera().compose(&SE3::new(
+            SO3::exp(&small(&mut rng, 0.05)),
+            small(&mut rng, 0.02),
+        ));
+        let ground = plane(&mut rng, Vector3::z(), Vector3::new(far, 0.0, 0.0));
+        let corn = plane(&mut rng, Vector3::y(), Vector3::new(far, -0.38, 0.0));
+        let s = x
+            .compose(&e)
+            .transform_point(&Vector3::new(0.05, 0.1, 0.35));
+        let pixel = Vector2::new(
+            rng.random_range(100.0..540.0),
+            rng.random_range(50.0..430.0),
+        );
+        let det = StalkDetectionFactor::new(X(0), S(0), G(0), SE3::identity(), k, pixel);
+        let f = WithExtrinsic::new(Box::new(det), E(1).key());
+        let vals = [
+            Value::SE3(x),
+            Value::SE3(e),
+            Value::Point3(s),
+            Value::Plane3(ground),
+        ];
+        let (r, j) = analytic_jacobian(&f, &vals);
+        let num = numerical_jacobian(&f, &vals, 1e-6);
+        assert!(r.norm() > 1e-9);
+        assert!((&j - &num).amax() / (1.0 + num.amax()) < 1e-6, "{j}\n{num}");
+        // With E at its calibrated value it is the fixed-extrinsic factor.
+        let fixed = StalkDetectionFactor::new(X(0), S(0), G(0), e, k, pixel);
+        let (r_fixed, _) = analytic_jacobian(
+            &fixed,
+            &[Value::SE3(x), Value::Point3(s), Value::Plane3(ground)],
+        );
+        assert!((r_fixed - r).norm() < 1e-9);
+        let dist = PlaneDistanceFactor::new(X(0), P(0), SE3::identity(), 0.3);
+        let f = WithExtrinsic::new(Box::new(dist), E(1).key());
+        let vals = [Value::SE3(x), Value::SE3(e), Value::Plane3(corn)];
+        let (_, j) = analytic_jacobian(&f, &vals);
+        let num = numerical_jacobian(&f, &vals, 1e-6);
+        assert!((&j - &num).amax() / (1.0 + num.amax()) < 1e-6);
+    }
+}

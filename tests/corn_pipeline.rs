@@ -180,7 +180,8 @@ fn the_shipped_run_regenerates_byte_for_byte() {
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/field/conventional-10m");
     let mut scenario = Scenario::preset("conventional").unwrap();
     scenario.set("run.length_m=10.0").unwrap();
-    let folder = rowslam::run_folder::RunFolder::simulate(&scenario, 1, 5.0).unwrap();
+    let folder =
+        rowslam::run_folder::RunFolder::simulate(&scenario, 1, &BuilderOptions::default()).unwrap();
     for (name, bytes) in &folder.files {
         let shipped = std::fs::read(dir.join(name)).unwrap();
         assert!(
@@ -196,7 +197,8 @@ fn an_existing_run_folder_is_kept_unless_forced() {
     let _ = std::fs::remove_dir_all(&dir);
     let mut scenario = Scenario::preset("consistent").unwrap();
     scenario.set("run.length_m=2.0").unwrap();
-    let folder = rowslam::run_folder::RunFolder::simulate(&scenario, 1, 5.0).unwrap();
+    let folder =
+        rowslam::run_folder::RunFolder::simulate(&scenario, 1, &BuilderOptions::default()).unwrap();
     folder.write(&dir, false).unwrap();
     std::fs::write(dir.join("notes.txt"), "mine").unwrap();
     let e = folder.write(&dir, false).unwrap_err().to_string();
@@ -219,21 +221,73 @@ fn the_consistent_preset_fits_its_noise_models() {
     let r = sim("consistent", 3, 20.0, &[]);
     let (file, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
     let mut selection = GraphSelection::default();
-    for kind in [rowslam::graph::FactorKind::StalkDetection, rowslam::graph::FactorKind::SfmDistance] {
+    for kind in [
+        rowslam::graph::FactorKind::StalkDetection,
+        rowslam::graph::FactorKind::SfmDistance,
+    ] {
         selection.kernels.push((kind, None));
     }
-    let map = run(&file, "graph.json", Config::Joint, &selection, &SolverOptions::default()).unwrap();
-    let residuals = |kind: &str| -> usize { file.factors.iter().filter(|f| f.kind == kind).map(|f| f.sigmas.len()).sum() };
+    let map = run(
+        &file,
+        "graph.json",
+        Config::Joint,
+        &selection,
+        &SolverOptions::default(),
+    )
+    .unwrap();
+    let residuals = |kind: &str| -> usize {
+        file.factors
+            .iter()
+            .filter(|f| f.kind == kind)
+            .map(|f| f.sigmas.len())
+            .sum()
+    };
     for kind in ["ground_plane", "corn_line"] {
         let chi2 = 2.0 * map.cost_by_kind[kind] / residuals(kind) as f64;
         assert!((0.85..1.15).contains(&chi2), "{kind}: 2F/m = {chi2}");
     }
     let m: usize = file.factors.iter().map(|f| f.sigmas.len()).sum();
-    let n: usize = file.variables.iter().map(|v| match v.value {
-        rowslam::graph::io::graph_file::ValueRecord::SE3 { .. } => 6,
-        _ => 3,
-    }).sum();
+    let n: usize = file
+        .variables
+        .iter()
+        .map(|v| match v.value {
+            rowslam::graph::io::graph_file::ValueRecord::SE3 { .. } => 6,
+            _ => 3,
+        })
+        .sum();
     let total: f64 = map.cost_by_kind.values().sum();
     let ratio = 2.0 * total / (m - n) as f64;
     assert!((0.8..1.25).contains(&ratio), "2F/(m − n) = {ratio}");
+}
+
+/// With the camera mountings as variables (held by their priors), the joint solve
+/// still lands on the truth, and the mountings stay within their prior's reach.
+#[test]
+fn extrinsic_refinement_keeps_the_map() {
+    let r = sim("conventional", 6, 8.0, &[]);
+    let options = BuilderOptions {
+        refine_extrinsics: true,
+        ..BuilderOptions::default()
+    };
+    let (file, _) = build_graph(&r.measurements, &options).unwrap();
+    assert!(file.factors.iter().any(|f| f.kind == "extrinsic_prior"));
+    assert!(file
+        .factors
+        .iter()
+        .any(|f| f.kind == "stalk_detection" && f.keys[1] == "e1"));
+    let back = GraphFile::parse(&serde_json::to_string(&file).unwrap(), "graph.json").unwrap();
+    let joint = solve(&back, Config::Joint);
+    let paper = solve(&back, Config::Paper);
+    let (pj, jj) = (
+        evaluate(&paper, &back, &r.truth).unwrap(),
+        evaluate(&joint, &back, &r.truth).unwrap(),
+    );
+    let (plain, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
+    let jp = evaluate(&solve(&plain, Config::Joint), &plain, &r.truth).unwrap();
+    println!("paper {pj:?}\nrefined {jj:?}\nfixed {jp:?}");
+    assert!(jj.abs_rmse_cm < 0.7 * pj.abs_rmse_cm && jj.eps1_cm < pj.eps1_cm);
+    assert!(
+        (jj.abs_rmse_cm - jp.abs_rmse_cm).abs() < 1.0,
+        "refining moved the map by more than 1 cm RMSE"
+    );
 }

@@ -7,6 +7,7 @@ use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 
 use crate::eval::{evaluate, Metrics};
+use crate::frontend::builder::BuilderOptions;
 use crate::graph::io::{GraphFile, GraphSelection};
 use crate::graph::{FactorKind, RobustKernel};
 use crate::mapping::{parse_kinds, run, Config, MapResult};
@@ -36,6 +37,9 @@ pub struct SimulateArgs {
     /// Plane segment length for the graph (m); `inf` for one plane per side.
     #[arg(long, default_value_t = 5.0)]
     segment_m: f64,
+    /// Make each camera's mounting a variable (`e<camera>`) held by a prior.
+    #[arg(long)]
+    refine_extrinsics: bool,
     /// Replace RUN if it exists.
     #[arg(long)]
     force: bool,
@@ -157,7 +161,12 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
         let [x, y, z] = parse_offset(o)?;
         scenario.set(&format!("run.offset=[{x:?}, {y:?}, {z:?}]"))?;
     }
-    let folder = RunFolder::simulate(&scenario, args.seed, args.segment_m)?;
+    let options = BuilderOptions {
+        segment_m: args.segment_m,
+        refine_extrinsics: args.refine_extrinsics,
+        ..Default::default()
+    };
+    let folder = RunFolder::simulate(&scenario, args.seed, &options)?;
     folder.write(&args.output, args.force)?;
     let (run, report) = (&folder.run, &folder.report);
     if args.json {

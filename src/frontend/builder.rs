@@ -16,7 +16,7 @@ use super::initializer::{self, InitError, PaperEstimate};
 use super::observations::Measurements;
 use super::sfm_distance::{estimate_plane_distance, SfmError, SfmOptions};
 use crate::graph::io::{GraphFile, Measurement};
-use crate::graph::key::{G, P, S, X};
+use crate::graph::key::{E, G, P, S, X};
 use crate::graph::{FactorKind, Key, Plane3, RobustKernel, Unit3, Value, SE3};
 
 #[derive(Clone, Debug, PartialEq)]
@@ -45,6 +45,11 @@ pub struct BuilderOptions {
     pub detection_kernel: Option<RobustKernel>,
     pub sfm_kernel: Option<RobustKernel>,
     pub sfm: SfmOptions,
+    /// Refine each camera's mounting: an `e<camera>` variable (body_from_camera)
+    /// in every camera factor, held near the calibration by an `extrinsic_prior`.
+    pub refine_extrinsics: bool,
+    /// 1-σ of that prior (ω rad, ρ m).
+    pub extrinsic_sigmas: [f64; 6],
 }
 
 impl Default for BuilderOptions {
@@ -62,6 +67,8 @@ impl Default for BuilderOptions {
             detection_kernel: Some(RobustKernel::Cauchy(3.0)),
             sfm_kernel: Some(RobustKernel::Huber(1.345)),
             sfm: SfmOptions::default(),
+            refine_extrinsics: false,
+            extrinsic_sigmas: [0.01; 6],
         }
     }
 }
@@ -383,7 +390,44 @@ pub fn build_graph(
         sides,
         options,
     );
+    if options.refine_extrinsics {
+        add_extrinsics(&mut file, options);
+    }
     Ok((file, report))
+}
+
+/// Puts camera c's `e<c>` key second in each of its factors, with its calibrated
+/// mounting as the initial value and the prior.
+fn add_extrinsics(file: &mut GraphFile, options: &BuilderOptions) {
+    let mut used = std::collections::BTreeSet::new();
+    for r in &mut file.factors {
+        let camera = match r.measurement {
+            Measurement::GroundPlane { camera, .. }
+            | Measurement::CornLine { camera, .. }
+            | Measurement::StalkDetection { camera, .. }
+            | Measurement::PlaneDistance { camera, .. } => camera,
+            _ => continue,
+        };
+        r.keys.insert(1, E(camera as u64).to_string());
+        used.insert(camera);
+    }
+    for camera in used {
+        let Some(mounting) = file.cameras[camera].body_from_camera() else {
+            continue;
+        };
+        let e = E(camera as u64).key();
+        file.insert(e, &Value::SE3(mounting));
+        let meas = Measurement::PosePrior {
+            pose: (&mounting).into(),
+        };
+        file.add(
+            FactorKind::ExtrinsicPrior,
+            &[e],
+            meas,
+            options.extrinsic_sigmas.to_vec(),
+            None,
+        );
+    }
 }
 
 /// The mean position of the keyframes of each segment: where its planes are anchored.

@@ -69,7 +69,9 @@ pub fn odometry_poses(file: &GraphFile) -> Result<BTreeMap<Key, SE3>, InitError>
     for r in &file.factors {
         let keys: Vec<Key> = r.keys.iter().filter_map(|k| Key::parse(k)).collect();
         match &r.measurement {
-            Measurement::PosePrior { pose } if poses.is_empty() && keys.len() == 1 => {
+            Measurement::PosePrior { pose }
+                if poses.is_empty() && keys.len() == 1 && keys[0].letter() == 'x' =>
+            {
                 let x = pose.to_se3().ok_or(InitError::NotFinite(keys[0]))?;
                 poses.insert(keys[0], x);
             }
@@ -259,7 +261,7 @@ pub fn paper_estimate(file: &GraphFile) -> Result<PaperEstimate, InitError> {
         else {
             continue;
         };
-        let keys: Vec<Key> = r.keys.iter().filter_map(|k| Key::parse(k)).collect();
+        let keys = r.model_keys();
         let [x, s, ..] = keys[..] else { continue };
         let Some(pose) = poses.get(&x) else { continue };
         let g = nearest(&ground_obs, x).ok_or(InitError::NoGround)?;

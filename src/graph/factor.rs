@@ -42,10 +42,12 @@ pub enum FactorKind {
     SfmDistance,
     PosePrior,
     Gnss,
+    /// A prior on a camera's mounting (body_from_camera), when it is refined.
+    ExtrinsicPrior,
 }
 
 impl FactorKind {
-    pub const ALL: [FactorKind; 13] = [
+    pub const ALL: [FactorKind; 14] = [
         FactorKind::Odometry,
         FactorKind::LoopClosure,
         FactorKind::GroundPlane,
@@ -59,6 +61,7 @@ impl FactorKind {
         FactorKind::SfmDistance,
         FactorKind::PosePrior,
         FactorKind::Gnss,
+        FactorKind::ExtrinsicPrior,
     ];
 
     /// The name used on the command line and in files.
@@ -77,6 +80,7 @@ impl FactorKind {
             FactorKind::SfmDistance => "sfm_distance",
             FactorKind::PosePrior => "pose_prior",
             FactorKind::Gnss => "gnss",
+            FactorKind::ExtrinsicPrior => "extrinsic_prior",
         }
     }
 

@@ -139,9 +139,11 @@ impl MapResult {
         }
         match value.get("version").and_then(|v| v.as_u64()) {
             Some(v) if v <= RESULT_VERSION as u64 => {}
-            Some(v) => return Err(err(format!(
+            Some(v) => {
+                return Err(err(format!(
                 "result file version {v} is newer than this rowslam reads (up to {RESULT_VERSION})"
-            ))),
+            )))
+            }
             None => return Err(err("missing 'version'".into())),
         }
         serde_json::from_value(value).map_err(|e| err(e.to_string()))
@@ -179,10 +181,7 @@ fn stalk_ground_keys(file: &GraphFile) -> BTreeMap<Key, Key> {
     let mut out = BTreeMap::new();
     for r in &file.factors {
         if let Measurement::StalkDetection { .. } = r.measurement {
-            if let (Some(s), Some(g)) = (
-                r.keys.get(1).and_then(|k| Key::parse(k)),
-                r.keys.get(2).and_then(|k| Key::parse(k)),
-            ) {
+            if let [_, s, g] = r.model_keys()[..] {
                 out.entry(s).or_insert(g);
             }
         }

@@ -1,6 +1,7 @@
 //! The factor kinds. Each struct holds its measurement only.
 
 pub mod between;
+pub mod extrinsic;
 pub mod frames;
 pub mod gnss;
 pub mod plane_observations;
@@ -9,6 +10,7 @@ pub mod prior;
 pub mod stalk_detection;
 
 pub use between::{BetweenFactor, BetweenSE2, BetweenSE3};
+pub use extrinsic::WithExtrinsic;
 pub use gnss::GnssFactor;
 pub use plane_observations::{CornLineFactor, GroundPlaneFactor, PlaneDistanceFactor};
 pub use plane_relations::{ParallelPlanesFactor, PerpendicularPlanesFactor, PointOnPlaneFactor};

@@ -20,7 +20,7 @@ use super::PoseRecord;
 use crate::graph::factors::{
     BetweenSE3, CornLineFactor, GnssFactor, GroundPlaneFactor, ParallelPlanesFactor,
     PerpendicularPlanesFactor, Pinhole, PlaneDistanceFactor, PointOnPlaneFactor, PriorSE3,
-    StalkDetectionFactor,
+    StalkDetectionFactor, WithExtrinsic,
 };
 use crate::graph::{
     Camera, Factor, FactorGraph, FactorKind, Key, NoiseModel, Plane3, RobustKernel, TypedKey,
@@ -134,7 +134,20 @@ pub struct FactorRecord {
     pub kernel: Option<String>,
 }
 
-/// The measurement of a factor record; which keys it takes is in each doc line.
+impl FactorRecord {
+    /// The keys with a refined camera extrinsic (`e`, second key of a camera
+    /// factor) left out: what the measurement's doc line lists.
+    pub fn model_keys(&self) -> Vec<Key> {
+        let mut keys: Vec<Key> = self.keys.iter().filter_map(|k| Key::parse(k)).collect();
+        if keys.len() > 2 && keys[1].letter() == 'e' {
+            keys.remove(1);
+        }
+        keys
+    }
+}
+
+/// The measurement of a factor record; which keys it takes is in each doc line
+/// (camera factors may carry the camera's `e` key second).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Measurement {
@@ -369,16 +382,27 @@ impl GraphFile {
         ))
     }
 
-    /// Builds the factor of one record, checking its keys' count and letters.
+    /// Builds the factor of one record, checking its keys' count and letters. A
+    /// camera factor whose second key is an `e` key refines that camera's mounting:
+    /// it is built with an identity extrinsic and wrapped in [`WithExtrinsic`].
     fn factor(&self, record: &FactorRecord) -> Result<Box<dyn Factor>, String> {
-        let keys: Vec<Key> = record
+        let mut keys: Vec<Key> = record
             .keys
             .iter()
             .map(|k| Key::parse(k).ok_or_else(|| format!("bad key '{k}'")))
             .collect::<Result<_, _>>()?;
+        let is_camera = matches!(
+            record.measurement,
+            Measurement::GroundPlane { .. }
+                | Measurement::CornLine { .. }
+                | Measurement::StalkDetection { .. }
+                | Measurement::PlaneDistance { .. }
+        );
+        let extrinsic =
+            (is_camera && keys.len() > 2 && keys[1].letter() == 'e').then(|| keys.remove(1));
         let want = |letters: &str| -> Result<(), String> {
             let got: String = keys.iter().map(|k| k.letter()).collect();
-            // 'g' or 'p' both name planes; a PointOnPlane takes either.
+            // '*' = a plane (g or p).
             let ok = got.len() == letters.len()
                 && got
                     .chars()
@@ -403,7 +427,19 @@ impl GraphFile {
         let pose = |k: Key| TypedKey::<SE3>::from_key(k);
         let plane = |k: Key| TypedKey::<Plane3>::from_key(k);
         let point = |k: Key| TypedKey::<Vector3<f64>>::from_key(k);
-        Ok(match &record.measurement {
+        // With a refined extrinsic the factor sees world_from_camera directly.
+        let mounting = |camera: usize| -> Result<(SE3, Pinhole), String> {
+            let (body_from_camera, k) = self.camera(camera)?;
+            Ok((
+                if extrinsic.is_some() {
+                    SE3::identity()
+                } else {
+                    body_from_camera
+                },
+                k,
+            ))
+        };
+        let factor: Box<dyn Factor> = match &record.measurement {
             Measurement::Between { relative } => {
                 want("xx")?;
                 Box::new(BetweenSE3::new(
@@ -413,7 +449,7 @@ impl GraphFile {
                 ))
             }
             Measurement::PosePrior { pose: p } => {
-                want("x")?;
+                want("x").or_else(|_| want("e"))?;
                 Box::new(PriorSE3::new(
                     pose(keys[0]),
                     p.to_se3().ok_or("bad prior pose")?,
@@ -422,7 +458,7 @@ impl GraphFile {
             Measurement::GroundPlane { camera, normal, d } => {
                 want("xg")?;
                 finite(&[*d])?;
-                let (body_from_camera, _) = self.camera(*camera)?;
+                let (body_from_camera, _) = mounting(*camera)?;
                 let n = Unit3::new(Vector3::from(*normal)).ok_or("normal is zero or not finite")?;
                 Box::new(GroundPlaneFactor::new(
                     pose(keys[0]),
@@ -434,7 +470,7 @@ impl GraphFile {
             }
             Measurement::CornLine { camera, direction } => {
                 want("xp")?;
-                let (body_from_camera, _) = self.camera(*camera)?;
+                let (body_from_camera, _) = mounting(*camera)?;
                 let v = Unit3::new(Vector3::from(*direction))
                     .ok_or("direction is zero or not finite")?;
                 Box::new(CornLineFactor::new(
@@ -447,7 +483,7 @@ impl GraphFile {
             Measurement::StalkDetection { camera, bbox, .. } => {
                 want("xsg")?;
                 finite(bbox)?;
-                let (body_from_camera, k) = self.camera(*camera)?;
+                let (body_from_camera, k) = mounting(*camera)?;
                 let centre = Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]));
                 Box::new(StalkDetectionFactor::new(
                     pose(keys[0]),
@@ -485,7 +521,7 @@ impl GraphFile {
             } => {
                 want("xp")?;
                 finite(&[*distance])?;
-                let (body_from_camera, _) = self.camera(*camera)?;
+                let (body_from_camera, _) = mounting(*camera)?;
                 Box::new(PlaneDistanceFactor::new(
                     pose(keys[0]),
                     plane(keys[1]),
@@ -506,6 +542,10 @@ impl GraphFile {
                     Vector3::from(*position),
                 ))
             }
+        };
+        Ok(match extrinsic {
+            Some(e) => Box::new(WithExtrinsic::new(factor, e)),
+            None => factor,
         })
     }
 
