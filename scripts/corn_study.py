@@ -4,7 +4,8 @@ ablation table, and the false-positive robustness check. Every number it prints
 comes from `rowslam simulate` + `rowslam ablate --json` (or `optimize`/`eval`).
 
 Usage: python3 scripts/corn_study.py [--seeds 5] [--length-m 30] [--out out/study]
-           [--presets conventional,organic,windy] [--skip-robustness] [--skip-ablation]
+           [--presets conventional,organic,windy] [--set KEY=VALUE ...]
+           [--skip-robustness] [--skip-ablation]
 Writes OUT/study.json and prints Markdown tables.
 """
 import argparse, json, os, statistics, subprocess, sys
@@ -50,6 +51,7 @@ def main():
     ap.add_argument("--presets", default="conventional,organic,windy")
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "study"))
     ap.add_argument("--bin", default=None)
+    ap.add_argument("--set", action="append", default=[], help="scenario override for every run")
     ap.add_argument("--skip-robustness", action="store_true")
     ap.add_argument("--skip-ablation", action="store_true")
     a = ap.parse_args()
@@ -58,14 +60,14 @@ def main():
     seeds = list(range(1, a.seeds + 1))
     study = {"seeds": seeds, "length_m": a.length_m, "presets": {}, "robustness": {}}
 
-    print("## Paper vs joint, %g m rows, seeds %s (means over seeds; improvement = mean of per-seed improvements)\n" % (a.length_m, seeds))
+    print("## Paper vs joint, %g m rows, seeds %s%s (means over seeds; improvement = mean of per-seed improvements)\n" % (a.length_m, seeds, " with " + " ".join(a.set) if a.set else ""))
     print("| preset | paper ε1 cm | joint ε1 cm | ε1 improvement | paper abs RMSE cm | joint abs RMSE cm | RMSE improvement | paper ε2 px | joint ε2 px | joint recall | joint precision |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     ablation = {}
     for preset in a.presets.split(","):
         per_seed = []
         for seed in seeds:
-            rows = ablate(binary, simulate(binary, a.out, preset, seed, a.length_m), full=not a.skip_ablation)
+            rows = ablate(binary, simulate(binary, a.out, preset, seed, a.length_m, a.set), full=not a.skip_ablation)
             by = {r["name"]: r for r in rows}
             per_seed.append({"seed": seed, "rows": rows})
             for r in rows:
@@ -98,8 +100,8 @@ def main():
         fp0 = ["detector.weed_track_rate=0.0", "detector.mis_association_rate=0.0"]
         res = {"clean": [], "fp30_kernels": [], "fp30_no_kernel": [], "fp30_paper": []}
         for seed in seeds:
-            clean = ablate(binary, simulate(binary, a.out, "organic", seed, a.length_m, fp0), full=False)
-            g30 = simulate(binary, a.out, "organic", seed, a.length_m, fp30)
+            clean = ablate(binary, simulate(binary, a.out, "organic", seed, a.length_m, a.set + fp0), full=False)
+            g30 = simulate(binary, a.out, "organic", seed, a.length_m, a.set + fp30)
             k30 = ablate(binary, g30, full=False)
             n30 = ablate(binary, g30, ["stalk_detection=none", "sfm_distance=none"], full=False)
             pick = lambda rows, name: {r["name"]: r for r in rows}[name]
