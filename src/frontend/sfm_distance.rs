@@ -262,19 +262,27 @@ mod tests {
         (n, r, Vector3::new(-0.06, 0.002, 0.001))
     }
 
+    fn estimate(
+        pairs: &[[f64; 4]],
+        r: &Matrix3<f64>,
+        c: &Vector3<f64>,
+        n: &Vector3<f64>,
+    ) -> Result<SfmEstimate, SfmError> {
+        estimate_plane_distance(
+            pairs,
+            &Intrinsics::d435_640x480(),
+            r,
+            c,
+            n,
+            &SfmOptions::default(),
+        )
+    }
+
     #[test]
     fn recovers_the_distance_of_exact_matches() {
         let (n, r, c) = setup();
         let pairs = synthetic(&n, 0.37, &r, &c, 30, 0.0);
-        let est = estimate_plane_distance(
-            &pairs,
-            &Intrinsics::d435_640x480(),
-            &r,
-            &c,
-            &n,
-            &SfmOptions::default(),
-        )
-        .unwrap();
+        let est = estimate(&pairs, &r, &c, &n).unwrap();
         assert!((est.distance - 0.37).abs() < 1e-10, "{est:?}");
         assert_eq!(est.inliers, 30);
     }
@@ -286,15 +294,7 @@ mod tests {
         for (i, p) in pairs.iter_mut().enumerate().filter(|(i, _)| i % 3 == 0) {
             p[2] += 25.0 + i as f64; // matched to the wrong stalk
         }
-        let est = estimate_plane_distance(
-            &pairs,
-            &Intrinsics::d435_640x480(),
-            &r,
-            &c,
-            &n,
-            &SfmOptions::default(),
-        )
-        .unwrap();
+        let est = estimate(&pairs, &r, &c, &n).unwrap();
         assert!((est.distance - 0.37).abs() < 2e-3, "{est:?}");
         assert!(est.inliers <= 27 && est.inliers >= 24, "{est:?}");
         assert!(est.sigma > 0.0 && est.sigma < 5e-3);

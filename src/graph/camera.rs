@@ -13,6 +13,7 @@ use crate::graph::{SE3, SO3};
 
 /// Pinhole intrinsics in pixels (no distortion: rectified images).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Intrinsics {
     pub fx: f64,
     pub fy: f64,

@@ -165,44 +165,6 @@ pub struct RoverParams {
     pub yaw_period_s: f64,
 }
 
-/// Pinhole intrinsics of a simulated camera (px); see [`Intrinsics`].
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct IntrinsicsParams {
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
-    pub width: u32,
-    pub height: u32,
-}
-
-impl From<Intrinsics> for IntrinsicsParams {
-    fn from(k: Intrinsics) -> Self {
-        IntrinsicsParams {
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-            width: k.width,
-            height: k.height,
-        }
-    }
-}
-
-impl From<IntrinsicsParams> for Intrinsics {
-    fn from(k: IntrinsicsParams) -> Self {
-        Intrinsics {
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-            width: k.width,
-            height: k.height,
-        }
-    }
-}
-
 /// `[cameras]`: where the front and side cameras sit on the body (x forward, y
 /// left, z up; the body origin is on the ground under the rover's centre).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -229,8 +191,8 @@ pub struct CameraParams {
     pub side_tilt_deg: f64,
     /// Intrinsics of the front and side cameras. Default RealSense D435 colour at
     /// 640×480 (paper: D435 front and side cameras).
-    pub front_intrinsics: IntrinsicsParams,
-    pub side_intrinsics: IntrinsicsParams,
+    pub front_intrinsics: Intrinsics,
+    pub side_intrinsics: Intrinsics,
 }
 
 /// `[odometry]`: keyframe-to-keyframe motion from ground-facing visual SLAM.
@@ -418,8 +380,8 @@ impl Default for Scenario {
                 side_height_m: 0.2,
                 side_x_m: 0.0,
                 side_tilt_deg: 20.0,
-                front_intrinsics: Intrinsics::d435_640x480().into(),
-                side_intrinsics: Intrinsics::d435_640x480().into(),
+                front_intrinsics: Intrinsics::d435_640x480(),
+                side_intrinsics: Intrinsics::d435_640x480(),
             },
             odometry: OdometryParams {
                 sigmas: [7e-4, 7e-4, 7e-4, 1e-3, 1e-3, 1e-3],

@@ -3,8 +3,8 @@
 //! The first parameter out of range is reported by its dotted key, its value and
 //! what was expected. NaN fails every check.
 
-use super::scenario::IntrinsicsParams;
 use super::{Scenario, SimError};
+use crate::graph::Intrinsics;
 
 /// The most keyframes a run may have (a 100 km row at the defaults).
 const MAX_KEYFRAMES: usize = 2_000_000;
@@ -78,7 +78,7 @@ fn ordered(min_key: &str, min: f64, max_key: &str, max: f64) -> Result<(), SimEr
     }
 }
 
-fn intrinsics(key: &str, k: &IntrinsicsParams) -> Result<(), SimError> {
+fn intrinsics(key: &str, k: &Intrinsics) -> Result<(), SimError> {
     positive(&format!("{key}.fx"), k.fx)?;
     positive(&format!("{key}.fy"), k.fy)?;
     finite(&format!("{key}.cx"), k.cx)?;

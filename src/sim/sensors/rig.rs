@@ -33,7 +33,7 @@ impl Rig {
             Vector3::new(tilt.cos(), 0.0, -tilt.sin()),
             Vector3::new(tilt.sin(), 0.0, tilt.cos()),
         )?;
-        let front = camera("front", c.front_intrinsics.into(), &front_pose);
+        let front = camera("front", c.front_intrinsics, &front_pose);
 
         let tilt = c.side_tilt_deg.to_radians();
         let inset = 0.5 * s.field.row_spacing_m - c.side_distance_m;
@@ -49,7 +49,7 @@ impl Rig {
                 Vector3::new(0.0, toward * tilt.cos(), -tilt.sin()),
                 Vector3::new(0.0, toward * tilt.sin(), tilt.cos()),
             )?;
-            sides.push(camera(name, c.side_intrinsics.into(), &pose));
+            sides.push(camera(name, c.side_intrinsics, &pose));
             body_from_sides.push(pose);
         }
         Ok(Rig {
