@@ -122,6 +122,22 @@ fn degenerate_inputs_are_named_errors_or_documented_fallbacks() {
     let r = sim("conventional", 4, 5.0, &[]);
     let opts = BuilderOptions::default();
 
+    // A plane fit and a PCA report their vectors up to sign; the graph is the same.
+    let mut m = r.measurements.clone();
+    for o in m.ground_planes.iter_mut().step_by(2) {
+        o.normal = -o.normal;
+        o.d = -o.d;
+    }
+    for o in m.corn_lines.iter_mut().step_by(3) {
+        o.direction = -o.direction;
+    }
+    let (flipped, _) = build_graph(&m, &opts).unwrap();
+    let (plain, _) = build_graph(&r.measurements, &opts).unwrap();
+    assert_eq!(
+        serde_json::to_string(&flipped).unwrap(),
+        serde_json::to_string(&plain).unwrap()
+    );
+
     // NaN in odometry.
     let mut m = r.measurements.clone();
     m.odometry[3].relative.translation[0] = f64::NAN;

@@ -17,7 +17,7 @@ use super::observations::Measurements;
 use super::sfm_distance::{estimate_plane_distance, SfmError, SfmOptions};
 use crate::graph::io::{GraphFile, Measurement};
 use crate::graph::key::{E, G, P, S, X};
-use crate::graph::{FactorKind, Key, Plane3, RobustKernel, Unit3, Value, SE3};
+use crate::graph::{FactorKind, Key, Plane3, RobustKernel, Unit3, Value, SE3, SO3};
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct BuilderOptions {
@@ -245,12 +245,20 @@ pub fn build_graph(
     report.segments = segment.last().map_or(0, |k| *k as usize + 1);
 
     // Planes seen by the front camera.
+    // A plane fit and a PCA give their vectors up to sign: orient the ground normal
+    // up and the row direction forward in the body frame, as the model assumes.
+    let front_rotation = m
+        .front
+        .body_from_camera()
+        .map_or(SO3::identity(), |b| b.rotation);
     for o in &m.ground_planes {
         let sig = vec![o.sigma_normal, o.sigma_normal, o.sigma_d];
+        let up = front_rotation.act(&o.normal).z >= 0.0;
+        let sign = if up { 1.0 } else { -1.0 };
         let meas = Measurement::GroundPlane {
             camera: 0,
-            normal: o.normal.into(),
-            d: o.d,
+            normal: (o.normal * sign).into(),
+            d: o.d * sign,
         };
         file.add(
             FactorKind::GroundPlane,
@@ -261,10 +269,12 @@ pub fn build_graph(
         );
     }
     for o in &m.corn_lines {
+        let forward = front_rotation.act(&o.direction).x >= 0.0;
+        let direction = if forward { o.direction } else { -o.direction };
         for c in 0..sides {
             let meas = Measurement::CornLine {
                 camera: 0,
-                direction: o.direction.into(),
+                direction: direction.into(),
             };
             file.add(
                 FactorKind::CornLine,
