@@ -44,12 +44,56 @@ impl RunFolder {
     }
 }
 
-/// Writes the files of a run folder into a fresh sibling folder, then moves it in
-/// place, so an existing run is never left half-overwritten.
-fn write_folder(dir: &Path, files: &[(&str, Vec<u8>)], force: bool) -> anyhow::Result<()> {
-    if dir.exists() && !force {
+/// What a run folder may hold: its own files, a rendered bag, results written
+/// beside the graph. `--force` replaces only folders holding nothing else.
+fn is_run_entry(name: &str) -> bool {
+    matches!(name, "scenario.toml" | "truth.json" | "graph.json" | "bag")
+        || name.ends_with(".result.json")
+}
+
+/// Refuses to replace `dir` unless it is a run folder (and `force` is given).
+fn check_replaceable(dir: &Path, force: bool) -> anyhow::Result<()> {
+    if !dir.exists() {
+        return Ok(());
+    }
+    if !force {
         bail!("{}: exists; pass --force to replace it", dir.display());
     }
+    if !dir.is_dir() {
+        bail!(
+            "{}: exists and is not a folder; not replacing it",
+            dir.display()
+        );
+    }
+    let entries =
+        std::fs::read_dir(dir).with_context(|| format!("{}: cannot list", dir.display()))?;
+    let mut foreign: Vec<String> = Vec::new();
+    for entry in entries {
+        let name = entry
+            .with_context(|| format!("{}: cannot list", dir.display()))?
+            .file_name()
+            .to_string_lossy()
+            .to_string();
+        if !is_run_entry(&name) {
+            foreign.push(name);
+        }
+    }
+    if !foreign.is_empty() {
+        foreign.sort();
+        bail!(
+            "{}: holds files that are not a run folder's ({}); not replacing it",
+            dir.display(),
+            foreign.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// Writes the files of a run folder into a fresh sibling folder, then moves it in
+/// place, so an existing run is never left half-overwritten; on failure the staging
+/// folder is removed and a run moved aside is put back.
+fn write_folder(dir: &Path, files: &[(&str, Vec<u8>)], force: bool) -> anyhow::Result<()> {
+    check_replaceable(dir, force)?;
     let parent = dir
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -63,23 +107,47 @@ fn write_folder(dir: &Path, files: &[(&str, Vec<u8>)], force: bool) -> anyhow::R
         .to_string();
     let staging = parent.join(format!(".{name}.partial-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&staging);
-    std::fs::create_dir_all(&staging)
-        .with_context(|| format!("{}: cannot create", staging.display()))?;
-    for (file, bytes) in files {
-        std::fs::write(staging.join(file), bytes)
-            .with_context(|| format!("{}: cannot write {file}", staging.display()))?;
+    let staged = (|| -> anyhow::Result<()> {
+        std::fs::create_dir_all(&staging)
+            .with_context(|| format!("{}: cannot create", staging.display()))?;
+        for (file, bytes) in files {
+            std::fs::write(staging.join(file), bytes)
+                .with_context(|| format!("{}: cannot write {file}", staging.display()))?;
+        }
+        Ok(())
+    })();
+    if let Err(e) = staged {
+        let _ = std::fs::remove_dir_all(&staging);
+        return Err(e);
     }
-    if dir.exists() {
-        let old = parent.join(format!(".{name}.old-{}", std::process::id()));
-        std::fs::rename(dir, &old)
-            .with_context(|| format!("{}: cannot move aside", dir.display()))?;
-        std::fs::rename(&staging, dir)
-            .with_context(|| format!("{}: cannot move into place", dir.display()))?;
-        std::fs::remove_dir_all(&old)
-            .with_context(|| format!("{}: cannot remove", old.display()))?;
-    } else {
-        std::fs::rename(&staging, dir)
-            .with_context(|| format!("{}: cannot move into place", dir.display()))?;
+    if !dir.exists() {
+        return std::fs::rename(&staging, dir)
+            .with_context(|| format!("{}: cannot move into place", dir.display()));
     }
-    Ok(())
+    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+    if let Err(e) = std::fs::rename(dir, &old) {
+        let _ = std::fs::remove_dir_all(&staging);
+        return Err(e).with_context(|| format!("{}: cannot move aside", dir.display()));
+    }
+    if let Err(e) = std::fs::rename(&staging, dir) {
+        let restored = std::fs::rename(&old, dir).is_ok();
+        let _ = std::fs::remove_dir_all(&staging);
+        return Err(e).with_context(|| {
+            format!(
+                "{}: cannot move the new run into place ({})",
+                dir.display(),
+                if restored {
+                    "the old run is back"
+                } else {
+                    "the old run is in the .old folder beside it"
+                }
+            )
+        });
+    }
+    std::fs::remove_dir_all(&old).with_context(|| {
+        format!(
+            "{}: replaced; the old run could not be removed",
+            old.display()
+        )
+    })
 }

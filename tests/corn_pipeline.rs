@@ -138,6 +138,54 @@ fn degenerate_inputs_are_named_errors_or_documented_fallbacks() {
         serde_json::to_string(&plain).unwrap()
     );
 
+    // Records the graph file could not hold, and options that make no segments.
+    let mut m = r.measurements.clone();
+    m.detections[5].sigma_px = 0.0;
+    let e = build_graph(&m, &opts).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            BuildError::BadRecord {
+                what: "detection",
+                index: 5,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let mut m = r.measurements.clone();
+    m.detections[7].id = m.detections[6].id;
+    assert!(matches!(
+        build_graph(&m, &opts).unwrap_err(),
+        BuildError::BadRecord { index: 7, .. }
+    ));
+    let mut m = r.measurements.clone();
+    m.ground_planes[2].normal = Vector3::zeros();
+    assert!(matches!(
+        build_graph(&m, &opts).unwrap_err(),
+        BuildError::BadRecord {
+            what: "ground-plane observation",
+            index: 2,
+            ..
+        }
+    ));
+    for segment_m in [0.0, -1.0, f64::NAN, 1e-30] {
+        let o = BuilderOptions {
+            segment_m,
+            ..BuilderOptions::default()
+        };
+        let e = build_graph(&r.measurements, &o).unwrap_err();
+        assert!(matches!(e, BuildError::BadOptions(_)), "{segment_m}: {e}");
+    }
+    // A keyframe no odometry reaches.
+    let mut m = r.measurements.clone();
+    m.odometry.pop();
+    let e = build_graph(&m, &opts).unwrap_err();
+    assert!(
+        matches!(e, BuildError::Init(InitError::Unreached(_))),
+        "{e}"
+    );
+
     // NaN in odometry.
     let mut m = r.measurements.clone();
     m.odometry[3].relative.translation[0] = f64::NAN;
@@ -208,7 +256,7 @@ fn the_shipped_run_regenerates_byte_for_byte() {
 }
 
 #[test]
-fn an_existing_run_folder_is_kept_unless_forced() {
+fn an_existing_run_folder_is_kept_unless_forced_and_only_a_run_folder_is_replaced() {
     let dir = std::env::temp_dir().join(format!("rowslam-run-folder-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut scenario = Scenario::preset("consistent").unwrap();
@@ -216,16 +264,38 @@ fn an_existing_run_folder_is_kept_unless_forced() {
     let folder =
         rowslam::run_folder::RunFolder::simulate(&scenario, 1, &BuilderOptions::default()).unwrap();
     folder.write(&dir, false).unwrap();
-    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
     let e = folder.write(&dir, false).unwrap_err().to_string();
     assert!(e.contains("exists") && e.contains("--force"), "{e}");
+    // A result written beside the graph is part of a run folder: replaced with it.
+    std::fs::write(dir.join("joint.result.json"), "{}").unwrap();
+    folder.write(&dir, true).unwrap();
+    assert!(dir.join("graph.json").exists() && !dir.join("joint.result.json").exists());
+    // Anything else means this is not a run folder: --force refuses and keeps it.
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let e = folder.write(&dir, true).unwrap_err().to_string();
+    assert!(
+        e.contains("not a run folder") && e.contains("notes.txt"),
+        "{e}"
+    );
     assert_eq!(
         std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
         "mine"
     );
-    folder.write(&dir, true).unwrap();
-    assert!(dir.join("graph.json").exists() && !dir.join("notes.txt").exists());
+    // A plain file is never replaced.
+    let file = dir.join("graph.json");
+    let e = folder.write(&file, true).unwrap_err().to_string();
+    assert!(e.contains("not a folder"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
+    let leftovers: Vec<_> = std::fs::read_dir(std::env::temp_dir())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .contains(&format!("rowslam-run-folder-{}.", std::process::id()))
+        })
+        .collect();
+    assert!(leftovers.is_empty(), "staging folders left behind");
 }
 
 /// In the consistent preset every measurement is drawn from the Gaussian its record

@@ -99,15 +99,18 @@ pub enum BuildError {
         to: usize,
         keyframes: usize,
     },
-    #[error("the first-pose prior is not finite")]
+    #[error("the first-pose prior is not finite or has a 1-σ that is not positive")]
     BadPrior,
-    #[error("{what} {index} names keyframe {keyframe} or camera {camera}, which do not exist")]
-    BadReference {
+    #[error("{what} {index}: {why}")]
+    BadRecord {
         what: &'static str,
         index: usize,
-        keyframe: usize,
-        camera: usize,
+        why: String,
     },
+    #[error("builder options: {0}")]
+    BadOptions(String),
+    #[error("the graph the builder made does not check: {0}")]
+    Graph(String),
     #[error("initializer: {0}")]
     Init(InitError),
 }
@@ -118,8 +121,11 @@ impl From<InitError> for BuildError {
     }
 }
 
+/// Most plane segments a run may have (keeps every plane key far inside its range).
+const MAX_SEGMENTS: f64 = 1e6;
+
 /// Segment of each keyframe: path length along the odometry chain / segment_m.
-fn segments(poses: &[SE3], segment_m: f64) -> Vec<u64> {
+fn segments(poses: &[SE3], segment_m: f64) -> Result<Vec<u64>, BuildError> {
     let mut length = 0.0;
     let mut out = Vec::with_capacity(poses.len());
     for (i, x) in poses.iter().enumerate() {
@@ -131,9 +137,14 @@ fn segments(poses: &[SE3], segment_m: f64) -> Vec<u64> {
         } else {
             0.0
         };
+        if !(k < MAX_SEGMENTS) {
+            return Err(BuildError::BadOptions(format!(
+                "segment length {segment_m} m cuts the {length:.1} m path into more than {MAX_SEGMENTS} segments"
+            )));
+        }
         out.push(k as u64);
     }
-    out
+    Ok(out)
 }
 
 fn check(m: &Measurements) -> Result<(), BuildError> {
@@ -165,36 +176,106 @@ fn check(m: &Measurements) -> Result<(), BuildError> {
         }
     }
     let sides = m.sides.len();
-    let bad = |what, index, keyframe: usize, camera: usize| BuildError::BadReference {
-        what,
-        index,
-        keyframe,
-        camera,
+    let bad = |what, index, why: String| Err(BuildError::BadRecord { what, index, why });
+    let keyframe = |k: usize| {
+        if k < n {
+            Ok(())
+        } else {
+            Err(format!("keyframe {k} does not exist (0..{n})"))
+        }
     };
+    let camera = |c: usize| {
+        if c < sides {
+            Ok(())
+        } else {
+            Err(format!(
+                "side camera {c} does not exist ({sides} side cameras)"
+            ))
+        }
+    };
+    let sigma = |v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(format!("1-σ {v} is not a positive number"))
+        }
+    };
+    let unit = |v: &nalgebra::Vector3<f64>| {
+        if Unit3::new(*v).is_some() {
+            Ok(())
+        } else {
+            Err("the vector is zero or not finite".to_string())
+        }
+    };
+    let mut ids = std::collections::BTreeSet::new();
     for (i, d) in m.detections.iter().enumerate() {
-        if d.keyframe >= n || d.camera >= sides || !d.bbox.iter().all(|v| v.is_finite()) {
-            return Err(bad("detection", i, d.keyframe, d.camera));
+        let finite = if d.bbox.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err("the box is not finite".to_string())
+        };
+        let in_order = if ids.insert(d.id) {
+            Ok(())
+        } else {
+            Err(format!("id {} is used twice", d.id))
+        };
+        if let Err(why) = keyframe(d.keyframe)
+            .and(camera(d.camera))
+            .and(sigma(d.sigma_px))
+            .and(finite)
+            .and(in_order)
+        {
+            return bad("detection", i, why);
         }
     }
     for (i, f) in m.matches.iter().enumerate() {
-        if f.frame_a >= n || f.frame_b >= n || f.camera >= sides {
-            return Err(bad("match set", i, f.frame_a.max(f.frame_b), f.camera));
+        if let Err(why) = keyframe(f.frame_a)
+            .and(keyframe(f.frame_b))
+            .and(camera(f.camera))
+        {
+            return bad("match set", i, why);
         }
     }
     for (i, o) in m.ground_planes.iter().enumerate() {
-        if o.keyframe >= n {
-            return Err(bad("ground-plane observation", i, o.keyframe, 0));
+        let finite = if o.d.is_finite() {
+            Ok(())
+        } else {
+            Err("d is not finite".to_string())
+        };
+        if let Err(why) = keyframe(o.keyframe)
+            .and(unit(&o.normal))
+            .and(finite)
+            .and(sigma(o.sigma_normal))
+            .and(sigma(o.sigma_d))
+        {
+            return bad("ground-plane observation", i, why);
         }
     }
     for (i, o) in m.corn_lines.iter().enumerate() {
-        if o.keyframe >= n {
-            return Err(bad("corn-line observation", i, o.keyframe, 0));
+        if let Err(why) = keyframe(o.keyframe)
+            .and(unit(&o.direction))
+            .and(sigma(o.sigma))
+        {
+            return bad("corn-line observation", i, why);
         }
     }
     for (i, o) in m.gnss.iter().enumerate() {
-        if o.keyframe >= n {
-            return Err(bad("GNSS fix", i, o.keyframe, 0));
+        let finite = if o.position.iter().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err("the position is not finite".to_string())
+        };
+        if let Err(why) = keyframe(o.keyframe).and(finite).and(sigma(o.sigma)) {
+            return bad("GNSS fix", i, why);
         }
+    }
+    if !m
+        .first_pose
+        .sigmas
+        .iter()
+        .all(|v| v.is_finite() && *v > 0.0)
+    {
+        return Err(BuildError::BadPrior);
     }
     Ok(())
 }
@@ -209,6 +290,12 @@ pub fn build_graph(
     options: &BuilderOptions,
 ) -> Result<(GraphFile, BuildReport), BuildError> {
     check(m)?;
+    if !(options.segment_m > 0.0) {
+        return Err(BuildError::BadOptions(format!(
+            "segment length {} m must be > 0 (inf for one segment)",
+            options.segment_m
+        )));
+    }
     let sides = m.sides.len();
     let mut cameras = vec![m.front.clone()];
     cameras.extend(m.sides.iter().cloned());
@@ -240,8 +327,10 @@ pub fn build_graph(
         );
     }
     let chain = initializer::odometry_poses(&file)?;
-    let poses: Vec<SE3> = (0..m.keyframe_stamps.len()).map(|i| chain[&x(i)]).collect();
-    let segment = segments(&poses, options.segment_m);
+    let poses: Vec<SE3> = (0..m.keyframe_stamps.len())
+        .map(|i| chain.get(&x(i)).copied().ok_or(InitError::Unreached(x(i))))
+        .collect::<Result<_, _>>()?;
+    let segment = segments(&poses, options.segment_m)?;
     report.segments = segment.last().map_or(0, |k| *k as usize + 1);
 
     // Planes seen by the front camera.
@@ -403,6 +492,9 @@ pub fn build_graph(
     if options.refine_extrinsics {
         add_extrinsics(&mut file, options);
     }
+    // What `GraphFile::read` would refuse is refused here, before it is written.
+    file.check("the built graph")
+        .map_err(|e| BuildError::Graph(e.to_string()))?;
     Ok((file, report))
 }
 

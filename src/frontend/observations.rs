@@ -73,7 +73,7 @@ pub struct CornLineObservation {
 /// One side-camera box of a tracked stalk.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Detection {
-    /// Unique, 0..detections.len(), in order; truth labels refer to it.
+    /// Unique (the simulator numbers them 0..n in order); truth labels refer to it.
     pub id: usize,
     pub keyframe: usize,
     /// Index into `Measurements::sides`.

@@ -550,7 +550,7 @@ impl GraphFile {
     }
 
     /// Checks everything `to_graph` and `values` would, naming the file.
-    fn check(&self, name: &str) -> Result<(), GraphFileError> {
+    pub fn check(&self, name: &str) -> Result<(), GraphFileError> {
         let rename = |e: GraphFileError| match e {
             GraphFileError::Invalid { what, .. } => GraphFileError::Invalid {
                 path: name.into(),
