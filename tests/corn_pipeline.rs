@@ -377,3 +377,31 @@ fn extrinsic_refinement_keeps_the_map() {
         "refining moved the map by more than 1 cm RMSE"
     );
 }
+
+/// The joint configuration needs only the graph's own initial values: a graph with
+/// no SfM distances (so no paper estimate) still solves, and each stalk's ε2 point
+/// comes from the rays' nearest points on its axis.
+#[test]
+fn joint_runs_without_the_paper_estimate() {
+    let r = sim("conventional", 8, 6.0, &[]);
+    let (mut file, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
+    let with_paper = solve(&file, Config::Joint);
+    file.factors.retain(|f| f.kind != "sfm_distance");
+    let e = run(
+        &file,
+        "graph.json",
+        Config::Paper,
+        &GraphSelection::default(),
+        &SolverOptions::default(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("SfM"), "{e}");
+    let joint = solve(&file, Config::Joint);
+    assert!(joint.solve.as_ref().unwrap().usable);
+    let m = evaluate(&joint, &file, &r.truth).unwrap();
+    let m_paper_heights = evaluate(&with_paper, &file, &r.truth).unwrap();
+    println!("{m:?}\n{m_paper_heights:?}");
+    assert!(m.abs_rmse_cm < 5.0 && m.recall > 0.9, "{m:?}");
+    // Both ways of finding the height put the ε2 point where the boxes are.
+    assert!(m.eps2_u_px < 1.2 * m_paper_heights.eps2_u_px + 1.0, "{m:?}");
+}

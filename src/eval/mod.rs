@@ -74,6 +74,9 @@ impl Line {
             .iter()
             .enumerate()
             .max_by(|a, b| a.1.total_cmp(b.1))?;
+        if !(eig.eigenvalues[i] > 1e-12 * points.len() as f64) {
+            return None; // the points do not spread along any line
+        }
         let mut direction: Vector3<f64> = eig.eigenvectors.column(i).into();
         if direction.dot(&(points[points.len() - 1] - points[0])) < 0.0 {
             direction = -direction;
@@ -126,10 +129,11 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
             for d in &s.detections {
                 *votes.entry(label_of(*d)).or_default() += 1;
             }
-            // Most votes; ties to the smaller label (None sorts first).
+            // Most votes; on a tie a real stalk beats "none", then the lower ID.
+            let rank = |l: &Option<u64>| (l.is_some(), std::cmp::Reverse(*l));
             votes
                 .iter()
-                .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(a.0)))
+                .max_by(|a, b| a.1.cmp(b.1).then(rank(a.0).cmp(&rank(b.0))))
                 .and_then(|(l, _)| *l)
         })
         .collect();
@@ -147,20 +151,31 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
     let matched = match_of.len();
     let duplicates = labelled - matched;
 
-    // True stalks seen in ≥ 2 frames.
+    // True stalks seen in ≥ 2 frames: from the truth's keyframe of every detection
+    // when it has them (tracks the graph left out count too), else from the graph.
     let mut frames_of: BTreeMap<u64, std::collections::BTreeSet<usize>> = BTreeMap::new();
-    for r in &graph.factors {
-        if let Measurement::StalkDetection {
-            detection, frame, ..
-        } = r.measurement
+    if truth.detection_keyframes.len() == truth.detection_stalks.len() {
+        for (label, frame) in truth
+            .detection_stalks
+            .iter()
+            .zip(&truth.detection_keyframes)
         {
-            if let Some(l) = label_of(detection) {
-                frames_of.entry(l).or_default().insert(frame);
+            if let Some(l) = label {
+                frames_of.entry(*l).or_default().insert(*frame);
+            }
+        }
+    } else {
+        for r in &graph.factors {
+            if let Measurement::StalkDetection {
+                detection, frame, ..
+            } = r.measurement
+            {
+                if let Some(l) = label_of(detection) {
+                    frames_of.entry(l).or_default().insert(frame);
+                }
             }
         }
     }
-    // Seen = in ≥ 2 keyframes among the graph's detections (tracks too short for
-    // the graph are not counted).
     let seen: Vec<u64> = truth
         .stalks
         .iter()
@@ -268,6 +283,7 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
             _ => None,
         })
         .collect();
+    let extrinsics = map.extrinsic_values();
     let mut reproj = Vec::new();
     let mut reproj_u = Vec::new();
     for &i in match_of.values() {
@@ -283,7 +299,12 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
             let Some(cam) = graph.cameras.get(camera) else {
                 continue;
             };
-            let Some(body_from_camera) = cam.body_from_camera() else {
+            // The configuration's own mounting when it refined one.
+            let refined = match extrinsics.value(Key::new('e', camera as u64)) {
+                Some(Value::SE3(e)) => Some(*e),
+                _ => None,
+            };
+            let Some(body_from_camera) = refined.or_else(|| cam.body_from_camera()) else {
                 continue;
             };
             let world_from_camera: SE3 = x.compose(&body_from_camera);

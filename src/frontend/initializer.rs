@@ -163,20 +163,29 @@ pub fn plane_observations(
         match &r.measurement {
             Measurement::GroundPlane { camera, normal, d } => {
                 let cam = world_from_camera(file, pose, *camera)?;
-                let Some(n_c) = Unit3::new(Vector3::from(*normal)) else {
-                    continue;
-                };
-                let n_w =
-                    Unit3::new(cam.rotation.act(n_c.vector())).ok_or(InitError::NotFinite(x))?;
-                // n_c·p + d = 0 in the camera: the camera centre is d from the plane.
+                let n = Vector3::from(*normal);
+                let Some(n_c) = Unit3::new(n) else { continue };
+                // n_c·p + d = 0 in the camera: the camera centre is d/|n| from the
+                // plane. A fit gives the normal up to sign: keep it pointing up.
+                let mut n_w = cam.rotation.act(n_c.vector());
+                let mut d_unit = d / n.norm();
+                if n_w.dot(&pose.rotation.act(&Vector3::z())) < 0.0 {
+                    n_w = -n_w;
+                    d_unit = -d_unit;
+                }
+                let n_w = Unit3::new(n_w).ok_or(InitError::NotFinite(x))?;
                 ground
                     .entry(x)
-                    .or_insert(Plane3::from_anchor(n_w, cam.translation, *d));
+                    .or_insert(Plane3::from_anchor(n_w, cam.translation, d_unit));
             }
             Measurement::CornLine { camera, direction } => {
                 let cam = world_from_camera(file, pose, *camera)?;
                 if let Some(v) = Unit3::new(cam.rotation.act(&Vector3::from(*direction))) {
-                    lines.entry(x).or_insert(*v.vector());
+                    // A PCA gives the direction up to sign: keep it along travel.
+                    let forward = v.vector().dot(&pose.rotation.act(&Vector3::x())) >= 0.0;
+                    lines
+                        .entry(x)
+                        .or_insert(if forward { *v.vector() } else { -v.vector() });
                 }
             }
             _ => {}
@@ -314,6 +323,8 @@ pub fn paper_estimate(file: &GraphFile) -> Result<PaperEstimate, InitError> {
     {
         let centroid = sum / detections.len() as f64;
         // Every frame of a track had its ground plane stored above.
+        let mut frames = frames;
+        frames.sort();
         let Some(g) = ground.get(&frames[frames.len() / 2]) else {
             continue;
         };

@@ -13,6 +13,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::time::Instant;
 
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::frontend::initializer::{self, InitError};
@@ -105,6 +106,9 @@ pub struct MapResult {
     pub kernels: Vec<String>,
     pub poses: Vec<VariableRecord>,
     pub planes: Vec<VariableRecord>,
+    /// Joint with refined mountings: each camera's `e<camera>` (body_from_camera).
+    #[serde(default)]
+    pub extrinsics: Vec<VariableRecord>,
     pub stalks: Vec<StalkEstimate>,
     /// Joint only: estimates left out of the map because they sit farther than
     /// `REJECT_SIGMAS` σ from their corn plane after the solve (weed stems, which
@@ -157,6 +161,11 @@ impl MapResult {
     pub fn plane_values(&self) -> Values {
         records_to_values(&self.planes)
     }
+
+    /// Refined camera mountings (`e<camera>`), empty unless refined.
+    pub fn extrinsic_values(&self) -> Values {
+        records_to_values(&self.extrinsics)
+    }
 }
 
 fn records_to_values(records: &[VariableRecord]) -> Values {
@@ -176,17 +185,76 @@ fn record(key: Key, value: &Value) -> Option<VariableRecord> {
     })
 }
 
-/// The ground-plane key of each stalk (the third key of its detections).
-fn stalk_ground_keys(file: &GraphFile) -> BTreeMap<Key, Key> {
-    let mut out = BTreeMap::new();
+/// A stalk's detections as the graph holds them.
+struct StalkTrack {
+    /// Graph-file camera index.
+    camera: usize,
+    ground: Key,
+    /// (detection id, keyframe, box).
+    boxes: Vec<(usize, usize, [f64; 4])>,
+}
+
+/// Every stalk's detections, from the graph's detection records.
+fn stalk_tracks(file: &GraphFile) -> BTreeMap<Key, StalkTrack> {
+    let mut out: BTreeMap<Key, StalkTrack> = BTreeMap::new();
     for r in &file.factors {
-        if let Measurement::StalkDetection { .. } = r.measurement {
+        if let Measurement::StalkDetection {
+            camera,
+            frame,
+            detection,
+            bbox,
+            ..
+        } = r.measurement
+        {
             if let [_, s, g] = r.model_keys()[..] {
-                out.entry(s).or_insert(g);
+                out.entry(s)
+                    .or_insert(StalkTrack {
+                        camera,
+                        ground: g,
+                        boxes: Vec::new(),
+                    })
+                    .boxes
+                    .push((detection, frame, bbox));
             }
         }
     }
     out
+}
+
+/// Height above the ground point of the stalk axis s + t·u nearest the boxes'
+/// centroid rays, averaged (where no paper estimate gives the height).
+fn axis_height_from_rays(
+    file: &GraphFile,
+    values: &Values,
+    track: &StalkTrack,
+    s: &Vector3<f64>,
+    u: &Vector3<f64>,
+) -> f64 {
+    let mut heights = Vec::new();
+    for (_, frame, bbox) in &track.boxes {
+        let (Some(Value::SE3(x)), Some(cam)) = (
+            values.value(Key::new('x', *frame as u64)),
+            file.cameras.get(track.camera),
+        ) else {
+            continue;
+        };
+        let Some(body_from_camera) = cam.body_from_camera() else {
+            continue;
+        };
+        let world_from_camera = x.compose(&body_from_camera);
+        let centre = nalgebra::Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]));
+        let r = world_from_camera.rotation.act(&cam.intrinsics.ray(&centre));
+        let (w0, b, rr) = (s - world_from_camera.translation, u.dot(&r), r.dot(&r));
+        let denom = rr - b * b; // |u| = 1
+        if denom > 1e-12 {
+            heights.push((b * r.dot(&w0) - rr * u.dot(&w0)) / denom);
+        }
+    }
+    if heights.is_empty() {
+        0.0
+    } else {
+        heights.iter().sum::<f64>() / heights.len() as f64
+    }
 }
 
 /// The corn-plane key and σ of each stalk's stalk-on-plane factor.
@@ -216,8 +284,16 @@ pub fn run(
     solver: &SolverOptions,
 ) -> Result<MapResult, MapError> {
     let start = Instant::now();
-    let paper = initializer::paper_estimate(file)?;
+    // The joint configuration uses the paper's centroids only for their heights
+    // (ε2's point); it runs without them from a graph's own initial values.
+    let paper = initializer::paper_estimate(file);
     let paper_seconds = start.elapsed().as_secs_f64();
+    let tracks = stalk_tracks(file);
+    let all_detections = |k: &Key| {
+        tracks
+            .get(k)
+            .map_or(Vec::new(), |t| t.boxes.iter().map(|b| b.0).collect())
+    };
     let mut result = MapResult {
         format: RESULT_FORMAT.into(),
         version: RESULT_VERSION,
@@ -241,6 +317,7 @@ pub fn run(
             .collect(),
         poses: Vec::new(),
         planes: Vec::new(),
+        extrinsics: Vec::new(),
         stalks: Vec::new(),
         rejected: Vec::new(),
         solve: None,
@@ -249,6 +326,7 @@ pub fn run(
     };
     match config {
         Config::Paper => {
+            let paper = paper?;
             result.poses = paper
                 .poses
                 .iter()
@@ -262,7 +340,8 @@ pub fn run(
                     camera: s.camera,
                     ground_point: s.ground_point.into(),
                     centroid: s.centroid.into(),
-                    detections: s.detections.clone(),
+                    // Every box of the track, for ε2, also those whose ray missed.
+                    detections: all_detections(k),
                 })
                 .collect();
             result.solve_seconds = paper_seconds;
@@ -296,31 +375,35 @@ pub fn run(
             for (k, v) in solution.values.iter() {
                 values.insert_value(k, *v);
             }
-            let ground_of = stalk_ground_keys(file);
             let plane_of = stalk_plane_keys(file);
+            let paper = paper.ok();
             for (k, v) in values.iter() {
                 match (k.letter(), v) {
                     ('x', _) => result.poses.extend(record(k, v)),
+                    ('e', _) => result.extrinsics.extend(record(k, v)),
                     ('g' | 'p', _) => result.planes.extend(record(k, v)),
                     ('s', Value::Point3(s)) => {
-                        let Some(p) = paper.stalks.get(&k) else {
+                        let Some(track) = tracks.get(&k) else {
                             continue;
                         };
-                        // The point on the axis at the paper centroid's height.
-                        let ground = ground_of.get(&k).and_then(|g| values.value(*g));
-                        let centroid = match ground {
-                            Some(Value::Plane3(g)) => {
-                                let h = g.distance(&p.centroid) - g.distance(&p.ground_point);
-                                s + g.normal().vector() * h
-                            }
-                            _ => *s + (p.centroid - p.ground_point),
+                        let Some(Value::Plane3(g)) = values.value(track.ground) else {
+                            continue;
+                        };
+                        let up = g.normal().vector();
+                        // The point on the axis at the height of the paper's centroid
+                        // above the ground (DESIGN.md ε2), or of the rays' nearest points.
+                        // The height is the paper's own (centroid over its ground point):
+                        // the paper's poses, odometry only, sit in another frame.
+                        let h = match paper.as_ref().and_then(|p| p.stalks.get(&k)) {
+                            Some(p) => g.distance(&p.centroid) - g.distance(&p.ground_point),
+                            None => axis_height_from_rays(file, &values, track, s, up),
                         };
                         let estimate = StalkEstimate {
                             key: k.to_string(),
-                            camera: p.camera,
+                            camera: track.camera,
                             ground_point: (*s).into(),
-                            centroid: centroid.into(),
-                            detections: p.detections.clone(),
+                            centroid: (s + up * h).into(),
+                            detections: all_detections(&k),
                         };
                         let off_plane =
                             plane_of

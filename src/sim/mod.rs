@@ -90,6 +90,12 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<SimulatedRun, SimError
             .map(PoseRecord::from)
             .collect(),
         detection_stalks: sensed.detection_stalks,
+        detection_keyframes: sensed
+            .measurements
+            .detections
+            .iter()
+            .map(|d| d.keyframe)
+            .collect(),
     };
     let mut measurements = sensed.measurements;
     let offset = Vector3::from(scenario.run.offset);

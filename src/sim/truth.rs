@@ -21,6 +21,10 @@ pub struct Truth {
     /// The true stalk ID of every detection (index = detection id); `None` for a
     /// false positive (a weed stem, a leaf).
     pub detection_stalks: Vec<Option<u64>>,
+    /// The keyframe of every detection (index = detection id), so "seen in ≥ 2
+    /// frames" counts boxes the graph left out (tracks of one box).
+    #[serde(default)]
+    pub detection_keyframes: Vec<usize>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

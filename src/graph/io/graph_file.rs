@@ -459,13 +459,15 @@ impl GraphFile {
                 want("xg")?;
                 finite(&[*d])?;
                 let (body_from_camera, _) = mounting(*camera)?;
-                let n = Unit3::new(Vector3::from(*normal)).ok_or("normal is zero or not finite")?;
+                let raw = Vector3::from(*normal);
+                let n = Unit3::new(raw).ok_or("normal is zero or not finite")?;
+                // n·p + d = 0 with a non-unit n: d scales with it.
                 Box::new(GroundPlaneFactor::new(
                     pose(keys[0]),
                     plane(keys[1]),
                     body_from_camera,
                     n,
-                    *d,
+                    *d / raw.norm(),
                 ))
             }
             Measurement::CornLine { camera, direction } => {
