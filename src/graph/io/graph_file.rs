@@ -151,19 +151,19 @@ impl FactorRecord {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Measurement {
-    /// [x_from, x_to]: X_from⁻¹·X_to.
+    /// \[x_from, x_to\]: X_from⁻¹·X_to.
     Between { relative: PoseRecord },
-    /// [x]: the pose.
+    /// \[x\]: the pose.
     PosePrior { pose: PoseRecord },
-    /// [x, g]: the plane in camera coordinates.
+    /// \[x, g\]: the plane in camera coordinates.
     GroundPlane {
         camera: usize,
         normal: [f64; 3],
         d: f64,
     },
-    /// [x, p]: the row direction in camera coordinates.
+    /// \[x, p\]: the row direction in camera coordinates.
     CornLine { camera: usize, direction: [f64; 3] },
-    /// [x, s, g]: the box of detection `detection` (id) at keyframe `frame`.
+    /// \[x, s, g\]: the box of detection `detection` (id) at keyframe `frame`.
     StalkDetection {
         camera: usize,
         frame: usize,
@@ -171,19 +171,19 @@ pub enum Measurement {
         track: u64,
         bbox: [f64; 4],
     },
-    /// [s, plane]: the point lies on the plane.
+    /// \[s, plane\]: the point lies on the plane.
     PointOnPlane,
-    /// [p, g]: the planes are perpendicular.
+    /// \[p, g\]: the planes are perpendicular.
     Perpendicular,
-    /// [a, b]: same normal, (a − b) distance at `reference` = `offset`.
+    /// \[a, b\]: same normal, (a − b) distance at `reference` = `offset`.
     ParallelPlanes { reference: [f64; 3], offset: f64 },
-    /// [x, p]: the plane's distance from camera `camera` at x, from SfM with frame `partner`.
+    /// \[x, p\]: the plane's distance from camera `camera` at x, from SfM with frame `partner`.
     PlaneDistance {
         camera: usize,
         distance: f64,
         partner: usize,
     },
-    /// [x]: antenna at `lever_arm` (body) is at `position` (ENU).
+    /// \[x\]: antenna at `lever_arm` (body) is at `position` (ENU).
     Gnss {
         lever_arm: [f64; 3],
         position: [f64; 3],
