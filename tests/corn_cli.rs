@@ -1,0 +1,238 @@
+//! The corn-row commands as a user runs them: simulate → optimize → eval → ablate,
+//! their `--json` keys, and the errors a user sees for bad input.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn rowslam(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rowslam"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = rowslam(args);
+    assert!(
+        out.status.success(),
+        "rowslam {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn err(args: &[&str]) -> String {
+    let out = rowslam(args);
+    assert!(!out.status.success(), "rowslam {args:?} should have failed");
+    String::from_utf8(out.stderr).unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("rowslam-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn simulate_optimize_eval_and_ablate_from_the_command_line() {
+    let dir = scratch("flow");
+    let run = dir.join("run");
+    let json: serde_json::Value = serde_json::from_str(&ok(&[
+        "simulate",
+        "--preset",
+        "windy",
+        "--seed",
+        "3",
+        "--length-m",
+        "6",
+        "--set",
+        "detector.miss_rate=0.2",
+        "-o",
+        s(&run),
+        "--json",
+    ]))
+    .unwrap();
+    assert!(json["build"]["stalks"].as_u64().unwrap() > 10, "{json}");
+    for f in ["scenario.toml", "truth.json", "graph.json"] {
+        assert!(run.join(f).exists(), "{f}");
+    }
+    // The resolved scenario holds the override and reads back as a scenario file.
+    let toml = std::fs::read_to_string(run.join("scenario.toml")).unwrap();
+    assert!(toml.contains("miss_rate = 0.2") && toml.contains("preset = \"windy\""));
+    ok(&[
+        "simulate",
+        "--scenario",
+        s(&run.join("scenario.toml")),
+        "--seed",
+        "3",
+        "-o",
+        s(&dir.join("again")),
+    ]);
+    assert_eq!(
+        std::fs::read(run.join("graph.json")).unwrap(),
+        std::fs::read(dir.join("again/graph.json")).unwrap()
+    );
+
+    let graph = run.join("graph.json");
+    for config in ["paper", "joint"] {
+        let out: serde_json::Value =
+            serde_json::from_str(&ok(&["optimize", s(&graph), "--config", config, "--json"]))
+                .unwrap();
+        assert_eq!(out["config"], config);
+    }
+    let lines = ok(&[
+        "eval",
+        s(&run.join("paper.result.json")),
+        s(&run.join("joint.result.json")),
+        "--json",
+    ]);
+    let rows: Vec<serde_json::Value> = lines
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(rows.len(), 2);
+    for key in [
+        "config",
+        "eps1_cm",
+        "eps2_px",
+        "abs_mean_cm",
+        "abs_rmse_cm",
+        "recall",
+        "precision",
+        "duplicates",
+        "count_error",
+        "ate_m",
+        "solve_seconds",
+    ] {
+        assert!(rows.iter().all(|r| r.get(key).is_some()), "missing {key}");
+    }
+    assert!(rows[1]["abs_rmse_cm"].as_f64().unwrap() < rows[0]["abs_rmse_cm"].as_f64().unwrap());
+
+    // Ablation: Markdown on stdout, CSV beside, JSON rows with the eval keys.
+    let csv = dir.join("ablation.csv");
+    let md = ok(&["ablate", s(&graph), "--csv", s(&csv)]);
+    assert!(
+        md.contains("| paper |") && md.contains("| joint − gnss |"),
+        "{md}"
+    );
+    let csv = std::fs::read_to_string(&csv).unwrap();
+    assert!(
+        csv.starts_with("configuration,eps1_cm") && csv.lines().count() >= 12,
+        "{csv}"
+    );
+    let rows: serde_json::Value =
+        serde_json::from_str(&ok(&["ablate", s(&graph), "--json"])).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert!(rows.iter().any(|r| r["name"] == "joint − odometry"
+        && r["error"].as_str().unwrap().contains("unconstrained")));
+    assert!(rows
+        .iter()
+        .any(|r| r["name"] == "joint − sfm_distance" && r["eps1_cm"].is_number()));
+
+    // A kind switched off and a kernel replaced, then evaluated with an explicit truth.
+    let out = dir.join("ablated.json");
+    ok(&[
+        "optimize",
+        s(&graph),
+        "--disable",
+        "sfm_distance",
+        "--kernel",
+        "stalk_detection=huber:1.345",
+        "-o",
+        s(&out),
+    ]);
+    let m: serde_json::Value = serde_json::from_str(&ok(&[
+        "eval",
+        s(&out),
+        "--truth",
+        s(&run.join("truth.json")),
+        "--json",
+    ]))
+    .unwrap();
+    assert!(m["eps1_cm"].is_number());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_input_is_a_message_naming_the_file() {
+    let dir = scratch("errors");
+    let run = dir.join("run");
+    ok(&[
+        "simulate",
+        "--preset",
+        "consistent",
+        "--seed",
+        "1",
+        "--length-m",
+        "2",
+        "-o",
+        s(&run),
+    ]);
+    let graph = run.join("graph.json");
+    let e = err(&[
+        "simulate",
+        "--preset",
+        "consistent",
+        "--seed",
+        "1",
+        "--length-m",
+        "2",
+        "-o",
+        s(&run),
+    ]);
+    assert!(e.contains("exists") && e.contains("--force"), "{e}");
+    assert!(err(&["simulate", "--preset", "swamp", "-o", s(&dir.join("x"))]).contains("swamp"));
+    assert!(err(&[
+        "simulate",
+        "--set",
+        "detector.mis_rate=0.1",
+        "-o",
+        s(&dir.join("x"))
+    ])
+    .contains("detector.mis_rate"));
+    assert!(err(&["simulate", "--offset", "500,0", "-o", s(&dir.join("x"))]).contains("X,Y,Z"));
+    assert!(err(&["optimize", s(&graph), "--disable", "teleport"])
+        .contains("unknown factor kind 'teleport'"));
+    assert!(err(&[
+        "optimize",
+        s(&graph),
+        "--kernel",
+        "stalk_detection=bisquare"
+    ])
+    .contains("unknown robust kernel"));
+
+    // A graph file from a newer rowslam, and a truncated one.
+    let mut newer: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&graph).unwrap()).unwrap();
+    newer["version"] = 99.into();
+    let newer_path = dir.join("newer.json");
+    std::fs::write(&newer_path, newer.to_string()).unwrap();
+    let e = err(&["optimize", s(&newer_path)]);
+    assert!(e.contains("newer.json") && e.contains("version 99"), "{e}");
+    let text = std::fs::read_to_string(&graph).unwrap();
+    let cut = dir.join("cut.json");
+    std::fs::write(&cut, &text[..text.len() / 2]).unwrap();
+    let e = err(&["optimize", s(&cut)]);
+    assert!(
+        e.contains("cut.json") && e.contains("not a rowslam graph file"),
+        "{e}"
+    );
+    assert!(!e.contains("panicked"));
+    // A result without its truth.
+    ok(&["optimize", s(&graph), "-o", s(&dir.join("r.json"))]);
+    let e = err(&[
+        "eval",
+        s(&dir.join("r.json")),
+        "--truth",
+        s(&dir.join("nope.json")),
+    ]);
+    assert!(e.contains("nope.json") && e.contains("cannot read"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
