@@ -99,6 +99,9 @@ pub struct OptimizeArgs {
     config: ConfigArg,
     #[command(flatten)]
     selection: SelectionArgs,
+    /// Most LM iterations (joint).
+    #[arg(long, default_value_t = 100)]
+    max_iters: usize,
     /// Result file (default: `<config>.result.json` beside the graph).
     #[arg(short, long)]
     output: Option<PathBuf>,
@@ -212,7 +215,7 @@ pub fn optimize_command(args: OptimizeArgs) -> anyhow::Result<()> {
         &args.graph.to_string_lossy(),
         config,
         &selection,
-        &SolverOptions::default(),
+        &SolverOptions { max_iterations: args.max_iters, ..SolverOptions::default() },
     )
     .with_context(|| format!("{}: {} configuration", args.graph.display(), config.name()))?;
     let out = args.output.clone().unwrap_or_else(|| {
