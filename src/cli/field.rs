@@ -215,7 +215,10 @@ pub fn optimize_command(args: OptimizeArgs) -> anyhow::Result<()> {
         &args.graph.to_string_lossy(),
         config,
         &selection,
-        &SolverOptions { max_iterations: args.max_iters, ..SolverOptions::default() },
+        &SolverOptions {
+            max_iterations: args.max_iters,
+            ..SolverOptions::default()
+        },
     )
     .with_context(|| format!("{}: {} configuration", args.graph.display(), config.name()))?;
     let out = args.output.clone().unwrap_or_else(|| {
