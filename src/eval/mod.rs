@@ -314,7 +314,7 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
             else {
                 continue;
             };
-            let centre = Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]));
+            let centre = crate::graph::camera::box_centre(&bbox);
             reproj.push((px - centre).norm());
             reproj_u.push((px.x - centre.x).abs());
         }

@@ -12,7 +12,7 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 
 use crate::graph::io::{GraphFile, Measurement};
 use crate::graph::{FactorKind, Key, Plane3, Unit3, SE3};
@@ -292,7 +292,7 @@ pub fn paper_estimate(file: &GraphFile) -> Result<PaperEstimate, InitError> {
         };
         let cam = world_from_camera(file, pose, *camera)?;
         let k = file.cameras[*camera].intrinsics;
-        let centre = Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]));
+        let centre = crate::graph::camera::box_centre(bbox);
         let ray = cam.rotation.act(&k.ray(&centre));
         // n·(t + λr) + d = 0 with n·t + d = d_p at the camera centre.
         let along = plane.normal().vector().dot(&ray);

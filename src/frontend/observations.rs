@@ -88,10 +88,7 @@ pub struct Detection {
 
 impl Detection {
     pub fn centre(&self) -> nalgebra::Vector2<f64> {
-        nalgebra::Vector2::new(
-            0.5 * (self.bbox[0] + self.bbox[2]),
-            0.5 * (self.bbox[1] + self.bbox[3]),
-        )
+        crate::graph::camera::box_centre(&self.bbox)
     }
 }
 

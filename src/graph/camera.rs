@@ -92,6 +92,11 @@ impl Camera {
     }
 }
 
+/// The centre of a box [u_min, v_min, u_max, v_max] (px).
+pub fn box_centre(bbox: &[f64; 4]) -> Vector2<f64> {
+    Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]))
+}
+
 /// body_from_camera for a camera at `position` (body frame) looking along
 /// `forward` with image-up roughly `up`; the optical axes follow from them.
 pub fn mount(position: Vector3<f64>, forward: Vector3<f64>, up: Vector3<f64>) -> Option<SE3> {

@@ -242,7 +242,7 @@ fn axis_height_from_rays(
             continue;
         };
         let world_from_camera = x.compose(&body_from_camera);
-        let centre = nalgebra::Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]));
+        let centre = crate::graph::camera::box_centre(bbox);
         let r = world_from_camera.rotation.act(&cam.intrinsics.ray(&centre));
         let (w0, b, rr) = (s - world_from_camera.translation, u.dot(&r), r.dot(&r));
         let denom = rr - b * b; // |u| = 1

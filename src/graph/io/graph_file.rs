@@ -13,7 +13,7 @@
 use std::collections::BTreeSet;
 use std::path::Path;
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::PoseRecord;
@@ -486,7 +486,7 @@ impl GraphFile {
                 want("xsg")?;
                 finite(bbox)?;
                 let (body_from_camera, k) = mounting(*camera)?;
-                let centre = Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]));
+                let centre = crate::graph::camera::box_centre(bbox);
                 Box::new(StalkDetectionFactor::new(
                     pose(keys[0]),
                     point(keys[1]),
