@@ -225,6 +225,25 @@ fn bad_input_is_a_message_naming_the_file() {
         "{e}"
     );
     assert!(!e.contains("panicked"));
+    // Result and truth files from a newer rowslam say so, even with fields unknown here.
+    let newer_result = dir.join("newer.result.json");
+    std::fs::write(
+        &newer_result,
+        r#"{"format":"rowslam-result","version":5,"future":1}"#,
+    )
+    .unwrap();
+    assert!(err(&["eval", s(&newer_result)]).contains("rowslam-result version 5 is newer"));
+    let newer_truth = dir.join("newer-truth.json");
+    std::fs::write(
+        &newer_truth,
+        r#"{"format":"rowslam-truth","version":5,"future":1}"#,
+    )
+    .unwrap();
+    ok(&["optimize", s(&graph), "-o", s(&dir.join("t.json"))]);
+    assert!(
+        err(&["eval", s(&dir.join("t.json")), "--truth", s(&newer_truth)])
+            .contains("rowslam-truth version 5 is newer")
+    );
     // A result without its truth.
     ok(&["optimize", s(&graph), "-o", s(&dir.join("r.json"))]);
     let e = err(&[

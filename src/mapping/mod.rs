@@ -18,7 +18,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::frontend::initializer::{self, InitError};
 use crate::graph::io::graph_file::{ValueRecord, VariableRecord};
-use crate::graph::io::{GraphFile, GraphFileError, GraphSelection, Measurement};
+use crate::graph::io::{
+    read_versioned, GraphFile, GraphFileError, GraphSelection, Measurement, VersionedError,
+};
 use crate::graph::{FactorKind, Key, Value, Values};
 use crate::solvers::{optimize, SolverOptions};
 
@@ -52,8 +54,8 @@ pub enum MapError {
     Init(InitError),
     #[error("solver: {0}")]
     Solver(crate::solvers::SolverError),
-    #[error("{path}: {what}")]
-    Result { path: String, what: String },
+    #[error(transparent)]
+    ResultFile(#[from] VersionedError),
 }
 
 // Written by hand, not `#[from]`: the message already carries the cause, and a
@@ -128,29 +130,7 @@ impl MapResult {
     }
 
     pub fn read(path: &Path) -> Result<Self, MapError> {
-        let name = path.display().to_string();
-        let err = |what: String| MapError::Result {
-            path: name.clone(),
-            what,
-        };
-        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
-        let value: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| err(format!("not JSON: {e}")))?;
-        if value.get("format").and_then(|f| f.as_str()) != Some(RESULT_FORMAT) {
-            return Err(err(format!(
-                "not a rowslam result file (format is not '{RESULT_FORMAT}')"
-            )));
-        }
-        match value.get("version").and_then(|v| v.as_u64()) {
-            Some(v) if v <= RESULT_VERSION as u64 => {}
-            Some(v) => {
-                return Err(err(format!(
-                "result file version {v} is newer than this rowslam reads (up to {RESULT_VERSION})"
-            )))
-            }
-            None => return Err(err("missing 'version'".into())),
-        }
-        serde_json::from_value(value).map_err(|e| err(e.to_string()))
+        Ok(read_versioned(path, RESULT_FORMAT, RESULT_VERSION)?)
     }
 
     /// Keyframe poses in key order.

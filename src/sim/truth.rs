@@ -49,40 +49,9 @@ pub struct TrueStalk {
     pub lean_azimuth_rad: f64,
 }
 
-/// Why a truth file could not be read.
-#[derive(Debug, thiserror::Error)]
-pub enum TruthError {
-    #[error("{path}: cannot read: {error}")]
-    Io { path: String, error: std::io::Error },
-    #[error("{path}: not a rowslam truth file: {message}")]
-    Parse { path: String, message: String },
-    #[error("{path}: truth file version {found} is newer than this rowslam reads (up to {TRUTH_VERSION})")]
-    NewerVersion { path: String, found: u32 },
-}
-
 impl Truth {
-    pub fn read(path: &std::path::Path) -> Result<Truth, TruthError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|error| TruthError::Io {
-            path: name.clone(),
-            error,
-        })?;
-        let truth: Truth = serde_json::from_str(&text).map_err(|e| TruthError::Parse {
-            path: name.clone(),
-            message: e.to_string(),
-        })?;
-        if truth.format != TRUTH_FORMAT {
-            return Err(TruthError::Parse {
-                path: name,
-                message: format!("format is '{}', expected '{TRUTH_FORMAT}'", truth.format),
-            });
-        }
-        if truth.version > TRUTH_VERSION {
-            return Err(TruthError::NewerVersion {
-                path: name,
-                found: truth.version,
-            });
-        }
-        Ok(truth)
+    /// Reads a truth file, its format and version checked before the body.
+    pub fn read(path: &std::path::Path) -> Result<Truth, crate::graph::io::VersionedError> {
+        crate::graph::io::read_versioned(path, TRUTH_FORMAT, TRUTH_VERSION)
     }
 }

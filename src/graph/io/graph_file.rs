@@ -16,6 +16,7 @@ use std::path::Path;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use super::versioned::{parse_versioned, read_versioned, VersionedError};
 use super::PoseRecord;
 use crate::graph::factors::{
     BetweenSE3, CornLineFactor, GnssFactor, GroundPlaneFactor, ParallelPlanesFactor,
@@ -120,6 +121,19 @@ impl ValueRecord {
     }
 }
 
+impl From<VersionedError> for GraphFileError {
+    fn from(e: VersionedError) -> Self {
+        match e {
+            VersionedError::Io { path, error } => GraphFileError::Io { path, error },
+            VersionedError::Parse { path, message, .. } => GraphFileError::Parse { path, message },
+            VersionedError::Format { path, found, .. } => GraphFileError::Format { path, found },
+            VersionedError::NewerVersion { path, found, .. } => {
+                GraphFileError::NewerVersion { path, found }
+            }
+        }
+    }
+}
+
 /// One factor as written in files.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FactorRecord {
@@ -212,53 +226,14 @@ impl GraphFile {
 
     /// Reads and checks a graph file: format, version, keys, cameras, numbers.
     pub fn read(path: &Path) -> Result<Self, GraphFileError> {
-        let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|error| GraphFileError::Io {
-            path: name.clone(),
-            error,
-        })?;
-        Self::parse(&text, &name)
+        let file: GraphFile = read_versioned(path, GRAPH_FORMAT, GRAPH_VERSION)?;
+        file.check(&path.display().to_string())?;
+        Ok(file)
     }
 
     /// As [`GraphFile::read`], from text; `name` is used in messages.
     pub fn parse(text: &str, name: &str) -> Result<Self, GraphFileError> {
-        // Check format and version before the body, so a newer file says so
-        // rather than failing on a field this version does not know.
-        #[derive(Deserialize)]
-        struct Header {
-            format: Option<String>,
-            version: Option<u32>,
-        }
-        let header: Header = serde_json::from_str(text).map_err(|e| GraphFileError::Parse {
-            path: name.into(),
-            message: e.to_string(),
-        })?;
-        let format = header.format.unwrap_or_default();
-        if format != GRAPH_FORMAT {
-            return Err(GraphFileError::Format {
-                path: name.into(),
-                found: format,
-            });
-        }
-        match header.version {
-            Some(v) if v > GRAPH_VERSION => {
-                return Err(GraphFileError::NewerVersion {
-                    path: name.into(),
-                    found: v,
-                })
-            }
-            Some(_) => {}
-            None => {
-                return Err(GraphFileError::Parse {
-                    path: name.into(),
-                    message: "missing 'version'".into(),
-                })
-            }
-        }
-        let file: GraphFile = serde_json::from_str(text).map_err(|e| GraphFileError::Parse {
-            path: name.into(),
-            message: e.to_string(),
-        })?;
+        let file: GraphFile = parse_versioned(text, name, GRAPH_FORMAT, GRAPH_VERSION)?;
         file.check(name)?;
         Ok(file)
     }

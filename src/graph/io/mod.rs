@@ -1,11 +1,13 @@
-//! File formats: g2o pose graphs.
+//! File formats: g2o pose graphs, the graph file, versioned JSON files.
 
 pub mod g2o;
 pub mod graph_file;
 pub mod pose_record;
+pub mod versioned;
 
 pub use graph_file::{FactorRecord, GraphFile, GraphFileError, GraphSelection, Measurement};
 pub use pose_record::PoseRecord;
+pub use versioned::{parse_versioned, read_versioned, VersionedError};
 
 use std::io::Write;
 use std::path::Path;
