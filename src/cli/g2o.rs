@@ -8,31 +8,10 @@ use anyhow::Context;
 use clap::{Subcommand, ValueEnum};
 use serde_json::json;
 
+use super::solver_args::{DampingArg, LinearArg, SolverArgs};
 use crate::graph::io::g2o::G2oProblem;
 use crate::solvers::initialization::chordal_initialization;
-use crate::solvers::{optimize, Damping, LambdaSchedule, Method, SolverOptions};
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum MethodArg {
-    Lm,
-    Gn,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum DampingArg {
-    /// λ·I (GTSAM's default).
-    Levenberg,
-    /// λ·diag(JᵀJ) (Ceres' default).
-    Marquardt,
-}
-
-#[derive(Clone, Copy, ValueEnum)]
-pub enum ScheduleArg {
-    /// ÷10 on success, ×10 on failure (GTSAM's default).
-    Fixed,
-    /// Nielsen's gain-ratio rule.
-    Nielsen,
-}
+use crate::solvers::optimize;
 
 #[derive(Clone, Copy, ValueEnum, PartialEq)]
 pub enum InitArg {
@@ -47,23 +26,13 @@ pub enum G2oCommand {
     /// Optimize a pose graph; the gauge is fixed at the FIX'ed vertices, else the first.
     Solve {
         file: PathBuf,
-        #[arg(long, value_enum, default_value = "lm")]
-        method: MethodArg,
         #[arg(long, value_enum, default_value = "file")]
         init: InitArg,
-        #[arg(long, default_value_t = 100)]
-        max_iters: usize,
-        /// LM damping matrix.
-        #[arg(long, value_enum, default_value = "levenberg")]
-        damping: DampingArg,
-        /// LM λ update.
-        #[arg(long, value_enum, default_value = "nielsen")]
-        lambda_schedule: ScheduleArg,
-        /// LM initial λ.
-        #[arg(long, default_value_t = 1e-9)]
-        initial_lambda: f64,
-        #[arg(long, default_value_t = 1)]
-        threads: usize,
+        #[command(flatten)]
+        solver: SolverArgs,
+        /// Linear solver (pose graphs have no landmarks: Schur equals Cholesky).
+        #[arg(long, value_enum, default_value = "cholesky")]
+        linear: LinearArg,
         /// Write the optimized graph here (g2o).
         #[arg(short, long)]
         output: Option<PathBuf>,
@@ -77,13 +46,9 @@ pub fn run(command: G2oCommand) -> anyhow::Result<()> {
     match command {
         G2oCommand::Solve {
             file,
-            method,
             init,
-            max_iters,
-            damping,
-            lambda_schedule,
-            initial_lambda,
-            threads,
+            solver,
+            linear,
             output,
             json,
         } => {
@@ -100,24 +65,8 @@ pub fn run(command: G2oCommand) -> anyhow::Result<()> {
             let graph = problem.graph()?;
             let file_values = problem.initial_values()?;
             let fixed: BTreeSet<_> = problem.gauge_keys().into_iter().collect();
-            let options = SolverOptions {
-                method: match method {
-                    MethodArg::Lm => Method::LevenbergMarquardt,
-                    MethodArg::Gn => Method::GaussNewton,
-                },
-                max_iterations: max_iters,
-                damping: match damping {
-                    DampingArg::Levenberg => Damping::Levenberg,
-                    DampingArg::Marquardt => Damping::Marquardt,
-                },
-                lambda_schedule: match lambda_schedule {
-                    ScheduleArg::Fixed => LambdaSchedule::Fixed(10.0),
-                    ScheduleArg::Nielsen => LambdaSchedule::Nielsen,
-                },
-                initial_lambda,
-                threads,
-                ..Default::default()
-            };
+            let options = solver.options(linear, DampingArg::Levenberg);
+            let threads = solver.threads;
 
             let start = Instant::now();
             let initial = match init {

@@ -1,8 +1,10 @@
 //! The command line: thin wrappers that read files, call the library and print
 //! tables or one JSON object per command (`--json`).
 
+mod bal;
 mod field;
 mod g2o;
+mod solver_args;
 
 use std::process::ExitCode;
 
@@ -26,6 +28,11 @@ enum Command {
         #[command(subcommand)]
         command: g2o::G2oCommand,
     },
+    /// Bundle adjustment of BAL problems.
+    Bal {
+        #[command(subcommand)]
+        command: bal::BalCommand,
+    },
     /// Simulate a field run: writes RUN/{scenario.toml, truth.json, graph.json}.
     Simulate(field::SimulateArgs),
     /// Run a configuration (paper or joint) on a graph file.
@@ -41,6 +48,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::G2o { command } => g2o::run(command),
+        Command::Bal { command } => bal::run(command),
         Command::Simulate(args) => field::simulate_command(args),
         Command::Optimize(args) => field::optimize_command(args),
         Command::Eval(args) => field::eval_command(args),

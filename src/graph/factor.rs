@@ -44,10 +44,12 @@ pub enum FactorKind {
     Gnss,
     /// A prior on a camera's mounting (body_from_camera), when it is refined.
     ExtrinsicPrior,
+    /// A point's pixel in a bundle-adjustment camera.
+    Reprojection,
 }
 
 impl FactorKind {
-    pub const ALL: [FactorKind; 14] = [
+    pub const ALL: [FactorKind; 15] = [
         FactorKind::Odometry,
         FactorKind::LoopClosure,
         FactorKind::GroundPlane,
@@ -62,6 +64,7 @@ impl FactorKind {
         FactorKind::PosePrior,
         FactorKind::Gnss,
         FactorKind::ExtrinsicPrior,
+        FactorKind::Reprojection,
     ];
 
     /// The name used on the command line and in files.
@@ -81,6 +84,7 @@ impl FactorKind {
             FactorKind::PosePrior => "pose_prior",
             FactorKind::Gnss => "gnss",
             FactorKind::ExtrinsicPrior => "extrinsic_prior",
+            FactorKind::Reprojection => "reprojection",
         }
     }
 

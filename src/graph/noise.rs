@@ -189,6 +189,7 @@ impl NoiseModel {
     /// r ← R·r.
     pub fn whiten_in_place(&self, r: &mut DVector<f64>) {
         match self {
+            NoiseModel::Isotropic { inv_sigma, .. } if *inv_sigma == 1.0 => {}
             NoiseModel::Isotropic { inv_sigma, .. } => r.scale_mut(*inv_sigma),
             NoiseModel::Diagonal { inv_sigmas } => r.component_mul_assign(inv_sigmas),
             NoiseModel::SqrtInformation { r: m } => upper_multiply_in_place(m, r.as_mut_slice()),
@@ -198,6 +199,7 @@ impl NoiseModel {
     /// J ← R·J.
     pub fn whiten_jacobian_in_place(&self, j: &mut DMatrix<f64>) {
         match self {
+            NoiseModel::Isotropic { inv_sigma, .. } if *inv_sigma == 1.0 => {}
             NoiseModel::Isotropic { inv_sigma, .. } => j.scale_mut(*inv_sigma),
             NoiseModel::Diagonal { inv_sigmas } => {
                 for (mut row, s) in j.row_iter_mut().zip(inv_sigmas.iter()) {

@@ -5,7 +5,7 @@
 
 use nalgebra::{DVector, Vector2, Vector3, Vector6};
 
-use super::{Plane3, Unit3, SE2, SE3};
+use super::{Plane3, SnavelyCamera, Unit3, SE2, SE3};
 
 /// A point in 3-D (metres).
 pub type Point3 = Vector3<f64>;
@@ -18,6 +18,8 @@ pub enum Value {
     Point3(Point3),
     Unit3(Unit3),
     Plane3(Plane3),
+    /// A bundle-adjustment camera (pose, focal length, radial distortion).
+    SnavelyCamera(SnavelyCamera),
 }
 
 impl Value {
@@ -29,6 +31,7 @@ impl Value {
             Value::Point3(_) => 3,
             Value::Unit3(_) => 2,
             Value::Plane3(_) => 3,
+            Value::SnavelyCamera(_) => 9,
         }
     }
 
@@ -39,6 +42,7 @@ impl Value {
             Value::Point3(_) => "Point3",
             Value::Unit3(_) => "Unit3",
             Value::Plane3(_) => "Plane3",
+            Value::SnavelyCamera(_) => "SnavelyCamera",
         }
     }
 
@@ -50,6 +54,7 @@ impl Value {
             Value::Point3(p) => Value::Point3(p + Vector3::from_column_slice(delta)),
             Value::Unit3(u) => Value::Unit3(u.retract(&Vector2::from_column_slice(delta))),
             Value::Plane3(p) => Value::Plane3(p.retract(&Vector3::from_column_slice(delta))),
+            Value::SnavelyCamera(c) => Value::SnavelyCamera(c.retract(delta)),
         }
     }
 
@@ -66,6 +71,9 @@ impl Value {
             (Value::Unit3(a), Value::Unit3(b)) => DVector::from_column_slice(a.local(b).as_slice()),
             (Value::Plane3(a), Value::Plane3(b)) => {
                 DVector::from_column_slice(a.local(b).as_slice())
+            }
+            (Value::SnavelyCamera(a), Value::SnavelyCamera(b)) => {
+                DVector::from_column_slice(&a.local(b))
             }
             _ => return None,
         })
@@ -86,6 +94,7 @@ impl Value {
                     && p.anchor_distance().is_finite()
                     && p.anchor().iter().all(|v| v.is_finite())
             }
+            Value::SnavelyCamera(c) => c.is_finite(),
         }
     }
 }
@@ -119,3 +128,4 @@ variable!(SE3, SE3);
 variable!(Point3, Point3);
 variable!(Unit3, Unit3);
 variable!(Plane3, Plane3);
+variable!(SnavelyCamera, SnavelyCamera);

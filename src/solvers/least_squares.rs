@@ -13,12 +13,12 @@ use std::collections::BTreeSet;
 use std::time::Instant;
 
 use super::diagnostics;
-use super::linear::{CholeskyError, SparseCholesky};
+use super::linear::{CholeskyError, LinearSolver};
 use super::normal_equations::NormalEquations;
 use super::options::{Damping, LambdaSchedule};
 use super::report::{SolveReport, Termination};
-use super::{Method, SolverError, SolverOptions};
-use crate::graph::{FactorGraph, Key, Values};
+use super::{LinearSolverKind, Method, SolverError, SolverOptions};
+use crate::graph::{FactorGraph, Key, Value, Values};
 
 /// The estimate and how it was reached.
 #[derive(Clone, Debug)]
@@ -84,12 +84,18 @@ pub fn optimize(
     let start = Instant::now();
     options.validate().map_err(SolverError::Options)?;
     diagnostics::check_structure(graph, initial, fixed)?;
-    let mut report = SolveReport::new(options.method, options.threads);
+    let mut report = SolveReport::new(options.method, options.linear_solver, options.threads);
     report.factors = graph.len();
 
     let t = Instant::now();
-    let (mut ne, mut state) =
-        NormalEquations::new(graph, initial, |k| fixed.contains(&k), options.threads)?;
+    let schur = options.linear_solver == LinearSolverKind::Schur;
+    let (mut ne, mut state) = NormalEquations::new(
+        graph,
+        initial,
+        |k| fixed.contains(&k),
+        options.threads,
+        schur,
+    )?;
     report.variables = ne.variable_of_block.len();
     report.unknowns = ne.pattern.size();
     ne.linearize(graph, &state)?;
@@ -99,8 +105,17 @@ pub fn optimize(
     let t = Instant::now();
     // faer runs sequentially: its parallel kernels may sum in another order, and
     // the estimate must not depend on the thread count.
-    let mut cholesky =
-        SparseCholesky::new(&ne.pattern, 1).map_err(|e| pivot_error(graph, &ne, e))?;
+    let landmark: Vec<bool> = ne
+        .variable_of_block
+        .iter()
+        .map(|&i| matches!(state[i], Value::Point3(_)))
+        .collect();
+    let mut linear = LinearSolver::new(options.linear_solver, &ne.pattern, &landmark)
+        .map_err(|e| pivot_error(graph, &ne, e))?;
+    if let LinearSolver::Schur(schur) = &linear {
+        report.landmarks_eliminated = schur.landmark_count();
+        report.reduced_unknowns = schur.reduced_size();
+    }
     SolveReport::add(&mut report.symbolic_seconds, t.elapsed());
 
     let mut cost = ne.cost;
@@ -145,7 +160,7 @@ pub fn optimize(
                     damped[ne.pattern.diagonal_index(k)] += lambda * s;
                 }
             }
-            let factorized = cholesky.factorize(&damped);
+            let factorized = linear.factorize(&ne.pattern, &damped);
             SolveReport::add(&mut report.factorize_seconds, t.elapsed());
             report.linear_solves += 1;
             if let Err(e) = factorized {
@@ -174,8 +189,8 @@ pub fn optimize(
             for (d, g) in delta.iter_mut().zip(&ne.gradient) {
                 *d = -g;
             }
-            cholesky
-                .solve_in_place(&mut delta, 1)
+            linear
+                .solve_in_place(&ne.pattern, &mut delta)
                 .map_err(|e| pivot_error(graph, &ne, e))?;
             SolveReport::add(&mut report.solve_seconds, t.elapsed());
 

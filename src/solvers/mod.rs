@@ -11,7 +11,7 @@ pub mod options;
 pub mod report;
 
 pub use least_squares::{optimize, Solution};
-pub use options::{Damping, LambdaSchedule, Method, SolverOptions};
+pub use options::{Damping, LambdaSchedule, LinearSolverKind, Method, SolverOptions};
 pub use report::{SolveReport, Termination};
 
 use crate::graph::{FactorError, FactorKind, GraphError, Key};

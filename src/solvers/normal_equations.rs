@@ -30,9 +30,10 @@ struct FactorLayout {
 /// Per-factor scratch reused across iterations.
 struct Workspace {
     whitened: Whitened,
-    /// JᵀJ (upper triangle) and Jᵀr of this factor (all its columns).
-    hessian: DMatrix<f64>,
-    gradient: DVector<f64>,
+    /// JᵀJ (upper triangle, column-major) and Jᵀr of this factor (all its
+    /// columns); empty when linearization runs on one thread.
+    hessian: Vec<f64>,
+    gradient: Vec<f64>,
     /// Residual buffer for cost-only evaluation.
     residual: DVector<f64>,
 }
@@ -54,6 +55,9 @@ pub struct NormalEquations {
     pub gradient: Vec<f64>,
     pub cost: f64,
     pool: Option<rayon::ThreadPool>,
+    /// One factor's JᵀJ and Jᵀr, for single-threaded linearization.
+    scratch_h: Vec<f64>,
+    scratch_g: Vec<f64>,
 }
 
 /// Calls `f` with the factor's variables, from a stack buffer when they are few.
@@ -73,12 +77,7 @@ fn with_variables<R>(state: &[Value], variables: &[usize], f: impl FnOnce(&[&Val
 
 /// The upper triangle of JᵀJ and all of Jᵀr, from contiguous columns of J
 /// (monomorphised for the common residual sizes so the dot products unroll).
-fn normal_blocks(
-    j: &DMatrix<f64>,
-    r: &DVector<f64>,
-    hessian: &mut DMatrix<f64>,
-    gradient: &mut DVector<f64>,
-) {
+fn normal_blocks(j: &DMatrix<f64>, r: &DVector<f64>, hessian: &mut [f64], gradient: &mut [f64]) {
     match j.nrows() {
         1 => normal_blocks_fixed::<1>(j, r, hessian, gradient),
         2 => normal_blocks_fixed::<2>(j, r, hessian, gradient),
@@ -86,7 +85,7 @@ fn normal_blocks(
         6 => normal_blocks_fixed::<6>(j, r, hessian, gradient),
         _ => {
             let (m, n) = (j.nrows(), j.ncols());
-            let (js, rs, h) = (j.as_slice(), r.as_slice(), hessian.as_mut_slice());
+            let (js, rs, h) = (j.as_slice(), r.as_slice(), hessian);
             for q in 0..n {
                 let cq = &js[q * m..(q + 1) * m];
                 for p in 0..=q {
@@ -106,15 +105,14 @@ fn normal_blocks(
 fn normal_blocks_fixed<const M: usize>(
     j: &DMatrix<f64>,
     r: &DVector<f64>,
-    hessian: &mut DMatrix<f64>,
-    gradient: &mut DVector<f64>,
+    h: &mut [f64],
+    gradient: &mut [f64],
 ) {
     let n = j.ncols();
     let (columns, _) = j.as_slice().as_chunks::<M>();
     let Ok(rs) = <&[f64; M]>::try_from(r.as_slice()) else {
         return;
     };
-    let h = hessian.as_mut_slice();
     for (q, cq) in columns.iter().enumerate() {
         for (p, cp) in columns[..=q].iter().enumerate() {
             let mut s = 0.0;
@@ -131,14 +129,70 @@ fn normal_blocks_fixed<const M: usize>(
     }
 }
 
+/// One factor's whitened linearization at `state`, checked for non-finite numbers.
+fn linearize_factor(
+    i: usize,
+    entry: &FactorEntry,
+    layout: &FactorLayout,
+    state: &[Value],
+    out: &mut Whitened,
+) -> Result<(), SolverError> {
+    with_variables(state, &layout.variables, |vals| {
+        entry.linearize_into(vals, out)
+    })
+    .map_err(|source| SolverError::Factor {
+        index: i,
+        kind: entry.kind,
+        source,
+    })?;
+    if !out.cost.is_finite() || out.jacobian.iter().any(|v| !v.is_finite()) {
+        return Err(SolverError::NonFinite {
+            what: format!(
+                "factor {i} ({}) on {} has a non-finite residual or Jacobian",
+                entry.kind,
+                key_list(entry.factor.keys())
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Adds one factor's JᵀJ (upper triangle, column-major with leading dimension
+/// `ld`) and Jᵀr into the system.
+fn add_factor(
+    pattern: &BlockPattern,
+    hessian: &mut [f64],
+    gradient: &mut [f64],
+    layout: &FactorLayout,
+    h: &[f64],
+    ld: usize,
+    g: &[f64],
+) {
+    let offsets = pattern.offsets();
+    for &(col, d, b) in &layout.free {
+        for (v, x) in gradient[offsets[b]..offsets[b] + d]
+            .iter_mut()
+            .zip(&g[col..col + d])
+        {
+            *v += x;
+        }
+    }
+    for &(a, b, slot) in &layout.slots {
+        let (ca, cb) = (layout.free[a].0, layout.free[b].0);
+        pattern.add_block(hessian, slot, h, ld, ca, cb);
+    }
+}
+
 impl NormalEquations {
     /// Lays out the system for `graph` at `values`; `is_fixed` keys are constants.
-    /// Returns the system and the initial state.
+    /// With `points_last`, Point3 blocks come after all others in the layout (for
+    /// the Schur complement). Returns the system and the initial state.
     pub fn new(
         graph: &FactorGraph,
         values: &Values,
         is_fixed: impl Fn(Key) -> bool,
         threads: usize,
+        points_last: bool,
     ) -> Result<(Self, State), SolverError> {
         let keys: Vec<Key> = values.keys().collect();
         let state: State = values.iter().map(|(_, v)| *v).collect();
@@ -182,8 +236,16 @@ impl NormalEquations {
                     jacobian: DMatrix::zeros(m, col),
                     cost: 0.0,
                 },
-                hessian: DMatrix::zeros(col, col),
-                gradient: DVector::zeros(col),
+                hessian: if threads > 1 {
+                    vec![0.0; col * col]
+                } else {
+                    Vec::new()
+                },
+                gradient: if threads > 1 {
+                    vec![0.0; col]
+                } else {
+                    Vec::new()
+                },
                 residual: DVector::zeros(m),
             });
             layouts.push(FactorLayout {
@@ -192,7 +254,20 @@ impl NormalEquations {
                 slots: Vec::new(),
             });
         }
-        let pattern = BlockPattern::new(dims, pairs);
+        let last: Vec<bool> = if points_last {
+            variable_of_block
+                .iter()
+                .map(|&i| matches!(state[i], Value::Point3(_)))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let pattern = BlockPattern::with_last(dims, pairs, &last);
+        let max_cols = workspaces
+            .iter()
+            .map(|w| w.whitened.jacobian.ncols())
+            .max()
+            .unwrap_or(0);
         for layout in &mut layouts {
             for i in 0..layout.free.len() {
                 for j in i..layout.free.len() {
@@ -225,6 +300,8 @@ impl NormalEquations {
             gradient: vec![0.0; n],
             cost: 0.0,
             pool,
+            scratch_h: vec![0.0; max_cols * max_cols],
+            scratch_g: vec![0.0; max_cols],
         };
         Ok((ne, state))
     }
@@ -237,17 +314,20 @@ impl NormalEquations {
         let entries = graph.entries();
         let layouts = &self.layouts;
         let run = |(i, ws): (usize, &mut Workspace)| f(i, &entries[i], &layouts[i], ws);
-        let results: Vec<Result<(), SolverError>> = match &self.pool {
-            Some(pool) => pool.install(|| {
-                self.workspaces
-                    .par_iter_mut()
-                    .enumerate()
-                    .map(run)
-                    .collect()
-            }),
-            None => self.workspaces.iter_mut().enumerate().map(run).collect(),
-        };
-        results.into_iter().collect()
+        match &self.pool {
+            Some(pool) => {
+                // Collected, so the error reported is the first in factor order.
+                let results: Vec<Result<(), SolverError>> = pool.install(|| {
+                    self.workspaces
+                        .par_iter_mut()
+                        .enumerate()
+                        .map(run)
+                        .collect()
+                });
+                results.into_iter().collect()
+            }
+            None => self.workspaces.iter_mut().enumerate().try_for_each(run),
+        }
     }
 
     /// The total cost at `state`, summed in factor order (no Jacobians).
@@ -270,49 +350,63 @@ impl NormalEquations {
     }
 
     /// Linearizes every factor at `state` and assembles JᵀJ, Jᵀr and the cost.
+    ///
+    /// With a thread pool each factor's JᵀJ is formed in its own buffer in
+    /// parallel and then added in factor order; without one each factor is added
+    /// as soon as it is formed (one scratch buffer, no pass over per-factor
+    /// buffers). Both add the same numbers in the same order: same bits.
     pub fn linearize(&mut self, graph: &FactorGraph, state: &[Value]) -> Result<(), SolverError> {
-        self.for_each_factor(graph, |i, entry, layout, ws| {
-            with_variables(state, &layout.variables, |vals| {
-                entry.linearize_into(vals, &mut ws.whitened)
-            })
-            .map_err(|source| SolverError::Factor {
-                index: i,
-                kind: entry.kind,
-                source,
-            })?;
-            let w = &ws.whitened;
-            if !w.cost.is_finite() || w.jacobian.iter().any(|v| !v.is_finite()) {
-                let keys = entry.factor.keys();
-                return Err(SolverError::NonFinite {
-                    what: format!(
-                        "factor {i} ({}) on {} has a non-finite residual or Jacobian",
-                        entry.kind,
-                        key_list(keys)
-                    ),
-                });
-            }
-            normal_blocks(&w.jacobian, &w.residual, &mut ws.hessian, &mut ws.gradient);
-            Ok(())
-        })?;
-        // Sequential assembly in factor order: same bits for any thread count.
         self.hessian.iter_mut().for_each(|v| *v = 0.0);
         self.gradient.iter_mut().for_each(|v| *v = 0.0);
         let mut cost = 0.0;
-        let offsets = self.pattern.offsets();
-        for (layout, ws) in self.layouts.iter().zip(&self.workspaces) {
-            cost += ws.whitened.cost;
-            for &(col, d, b) in &layout.free {
-                let g = &mut self.gradient[offsets[b]..offsets[b] + d];
-                for (k, v) in g.iter_mut().enumerate() {
-                    *v += ws.gradient[col + k];
-                }
+        if self.pool.is_some() {
+            self.for_each_factor(graph, |i, entry, layout, ws| {
+                linearize_factor(i, entry, layout, state, &mut ws.whitened)?;
+                let w = &ws.whitened;
+                normal_blocks(&w.jacobian, &w.residual, &mut ws.hessian, &mut ws.gradient);
+                Ok(())
+            })?;
+            for (layout, ws) in self.layouts.iter().zip(&self.workspaces) {
+                cost += ws.whitened.cost;
+                let ld = ws.gradient.len();
+                add_factor(
+                    &self.pattern,
+                    &mut self.hessian,
+                    &mut self.gradient,
+                    layout,
+                    &ws.hessian,
+                    ld,
+                    &ws.gradient,
+                );
             }
-            let h = &ws.hessian;
-            for &(a, b, slot) in &layout.slots {
-                let (ca, cb) = (layout.free[a].0, layout.free[b].0);
-                self.pattern
-                    .add_block(&mut self.hessian, slot, h.as_slice(), h.nrows(), ca, cb);
+        } else {
+            let (mut h, mut g) = (
+                std::mem::take(&mut self.scratch_h),
+                std::mem::take(&mut self.scratch_g),
+            );
+            for (i, (entry, (layout, ws))) in graph
+                .entries()
+                .iter()
+                .zip(self.layouts.iter().zip(&mut self.workspaces))
+                .enumerate()
+            {
+                linearize_factor(i, entry, layout, state, &mut ws.whitened)?;
+                let w = &ws.whitened;
+                let n = w.jacobian.ncols();
+                normal_blocks(&w.jacobian, &w.residual, &mut h[..n * n], &mut g[..n]);
+                cost += w.cost;
+                add_factor(
+                    &self.pattern,
+                    &mut self.hessian,
+                    &mut self.gradient,
+                    layout,
+                    &h,
+                    n,
+                    &g,
+                );
             }
+            self.scratch_h = h;
+            self.scratch_g = g;
         }
         self.cost = cost;
         Ok(())
@@ -404,7 +498,7 @@ mod tests {
         }
         // x5 held fixed: it gets no columns.
         let (mut ne, state) =
-            NormalEquations::new(&graph, &values, |k| k == X(5).key(), 1).unwrap();
+            NormalEquations::new(&graph, &values, |k| k == X(5).key(), 1, false).unwrap();
         ne.linearize(&graph, &state).unwrap();
 
         let size = ne.pattern.size();

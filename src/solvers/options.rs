@@ -2,6 +2,8 @@
 
 use std::fmt;
 
+pub use super::linear::LinearSolverKind;
+
 /// The nonlinear least-squares method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
@@ -82,6 +84,8 @@ pub struct SolverOptions {
     pub max_lambda: f64,
     /// Worker threads for linearization and factorization (1 = none).
     pub threads: usize,
+    /// Plain sparse Cholesky, or landmarks eliminated first.
+    pub linear_solver: LinearSolverKind,
 }
 
 impl Default for SolverOptions {
@@ -97,6 +101,7 @@ impl Default for SolverOptions {
             initial_lambda: 1e-9,
             max_lambda: 1e12,
             threads: 1,
+            linear_solver: LinearSolverKind::Cholesky,
         }
     }
 }

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use serde::Serialize;
 
-use super::Method;
+use super::{LinearSolverKind, Method};
 
 /// Why the solver stopped.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -87,6 +87,11 @@ pub struct SolveReport {
     pub unknowns: usize,
     pub factors: usize,
     pub threads: usize,
+    /// "cholesky" or "schur".
+    pub linear_solver: String,
+    /// Schur: landmark blocks eliminated and the unknowns left (0 with Cholesky).
+    pub landmarks_eliminated: usize,
+    pub reduced_unknowns: usize,
     pub linearize_seconds: f64,
     /// Ordering and symbolic factorization (once per solve).
     pub symbolic_seconds: f64,
@@ -97,7 +102,7 @@ pub struct SolveReport {
 }
 
 impl SolveReport {
-    pub(crate) fn new(method: Method, threads: usize) -> Self {
+    pub(crate) fn new(method: Method, linear_solver: LinearSolverKind, threads: usize) -> Self {
         SolveReport {
             method: method.name().into(),
             termination: Termination::MaxIterations,
@@ -110,6 +115,9 @@ impl SolveReport {
             unknowns: 0,
             factors: 0,
             threads,
+            linear_solver: linear_solver.name().into(),
+            landmarks_eliminated: 0,
+            reduced_unknowns: 0,
             linearize_seconds: 0.0,
             symbolic_seconds: 0.0,
             factorize_seconds: 0.0,
@@ -144,6 +152,13 @@ impl fmt::Display for SolveReport {
             "{} variables, {} unknowns, {} factors, {} threads",
             self.variables, self.unknowns, self.factors, self.threads
         )?;
+        if self.linear_solver == LinearSolverKind::Schur.name() {
+            writeln!(
+                f,
+                "schur: {} landmarks eliminated, {} unknowns in the reduced system",
+                self.landmarks_eliminated, self.reduced_unknowns
+            )?;
+        }
         write!(
             f,
             "time {:.3} s: linearize {:.3}, symbolic {:.3}, factorize {:.3}, solve {:.3}",

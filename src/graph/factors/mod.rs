@@ -7,6 +7,7 @@ pub mod gnss;
 pub mod plane_observations;
 pub mod plane_relations;
 pub mod prior;
+pub mod reprojection;
 pub mod stalk_detection;
 
 pub use between::{BetweenFactor, BetweenSE2, BetweenSE3};
@@ -15,4 +16,5 @@ pub use gnss::GnssFactor;
 pub use plane_observations::{CornLineFactor, GroundPlaneFactor, PlaneDistanceFactor};
 pub use plane_relations::{ParallelPlanesFactor, PerpendicularPlanesFactor, PointOnPlaneFactor};
 pub use prior::{PriorFactor, PriorSE2, PriorSE3};
+pub use reprojection::SnavelyReprojectionFactor;
 pub use stalk_detection::{Pinhole, StalkDetectionFactor};

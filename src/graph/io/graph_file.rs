@@ -95,7 +95,7 @@ impl ValueRecord {
                 anchor: (*p.anchor()).into(),
                 anchor_distance: p.anchor_distance(),
             },
-            Value::SE2(_) | Value::Unit3(_) => return None,
+            Value::SE2(_) | Value::Unit3(_) | Value::SnavelyCamera(_) => return None,
         })
     }
 

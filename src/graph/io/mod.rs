@@ -1,5 +1,6 @@
 //! File formats: g2o pose graphs, the graph file, versioned JSON files.
 
+pub mod bal;
 pub mod g2o;
 pub mod graph_file;
 pub mod pose_record;

@@ -71,10 +71,28 @@ fn amd_order(adjacency: &[Vec<usize>]) -> Vec<usize> {
     }
 }
 
+impl BlockSlot {
+    /// True when the caller's (a, b) is stored as (b, a).
+    pub fn is_transposed(&self) -> bool {
+        self.transposed
+    }
+}
+
 impl BlockPattern {
     /// `dims`: size of each block; `pairs`: block pairs (any order, duplicates
     /// allowed) that are coupled. Every diagonal block is present.
     pub fn new(dims: Vec<usize>, pairs: impl IntoIterator<Item = (usize, usize)>) -> Self {
+        Self::with_last(dims, pairs, &[])
+    }
+
+    /// As [`Self::new`], but the blocks with `last[b]` are placed after all the
+    /// others (in index order): a landmark's column then holds all of its
+    /// couplings contiguously, which the Schur complement reads.
+    pub fn with_last(
+        dims: Vec<usize>,
+        pairs: impl IntoIterator<Item = (usize, usize)>,
+        last: &[bool],
+    ) -> Self {
         let nb = dims.len();
         let mut adjacency: Vec<Vec<usize>> = (0..nb).map(|c| vec![c]).collect();
         for (a, b) in pairs {
@@ -87,7 +105,17 @@ impl BlockPattern {
             rows.sort_unstable();
             rows.dedup();
         }
-        let order = amd_order(&adjacency);
+        let is_last = |b: usize| last.get(b).copied().unwrap_or(false);
+        let order: Vec<usize> = if (0..nb).any(is_last) {
+            let mut order: Vec<usize> = amd_order(&adjacency)
+                .into_iter()
+                .filter(|&b| !is_last(b))
+                .collect();
+            order.extend((0..nb).filter(|&b| is_last(b)));
+            order
+        } else {
+            amd_order(&adjacency)
+        };
         let mut position = vec![0usize; nb];
         for (p, &b) in order.iter().enumerate() {
             position[b] = p;
@@ -225,6 +253,27 @@ impl BlockPattern {
         }
     }
 
+    /// The index in `values` of entry (i, j) of the caller's block (a, b) behind
+    /// `slot`: row i of block a, column j of block b. A diagonal block stores only
+    /// its upper triangle, so (i, j) and (j, i) share an index there.
+    #[inline]
+    pub fn index(&self, slot: BlockSlot, i: usize, j: usize) -> usize {
+        let (mut i, mut j) = if slot.transposed { (j, i) } else { (i, j) };
+        if slot.row_block == slot.col_block && i > j {
+            std::mem::swap(&mut i, &mut j);
+        }
+        self.col_ptr[self.offsets[slot.col_block] + j] + slot.prefix + i
+    }
+
+    /// Every stored block as (row block, column block) in caller indices, the
+    /// diagonal ones included.
+    pub fn stored_blocks(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.columns
+            .iter()
+            .enumerate()
+            .flat_map(move |(c, col)| col.iter().map(move |&(p, _)| (self.order[p], c)))
+    }
+
     /// The index in `values` of the diagonal scalar `k`.
     pub fn diagonal_index(&self, k: usize) -> usize {
         // The diagonal is the last stored entry of its column.
@@ -281,6 +330,22 @@ mod tests {
         assert_eq!(d[o[1]][o[1] + 2], 102.0);
         assert_eq!(d[o[1] + 1][o[1] + 1], 104.0);
         assert!(p.slot(0, 1).is_none());
+        // `index` reads the same entries in the caller's orientation.
+        let s21 = p.slot(2, 1).unwrap();
+        let s12 = p.slot(1, 2).unwrap();
+        for j in 0..3 {
+            assert_eq!(values[p.index(s21, 0, j)], 20.0 + j as f64);
+            assert_eq!(values[p.index(s12, j, 0)], 20.0 + j as f64);
+        }
+        let s11 = p.slot(1, 1).unwrap();
+        assert_eq!(p.index(s11, 2, 0), p.index(s11, 0, 2));
+        assert_eq!(values[p.index(s11, 1, 1)], 104.0);
+        let mut blocks: Vec<_> = p
+            .stored_blocks()
+            .map(|(r, c)| (r.min(c), r.max(c)))
+            .collect();
+        blocks.sort();
+        assert_eq!(blocks, vec![(0, 0), (0, 2), (1, 1), (1, 2), (2, 2)]);
         for k in 0..p.size() {
             assert_eq!(p.row_idx()[p.diagonal_index(k)], k);
             let (b, c) = p.locate(k);
