@@ -42,7 +42,10 @@ fn point_in_front(rng: &mut ChaCha8Rng, camera: &SnavelyCamera) -> Vector3<f64> 
         rng.random_range(-1.5..1.5),
         -rng.random_range(4.0..8.0),
     );
-    camera.camera_from_world.inverse().transform_point(&in_camera)
+    camera
+        .camera_from_world
+        .inverse()
+        .transform_point(&in_camera)
 }
 
 #[test]
@@ -74,11 +77,19 @@ fn synthetic_bal(seed: u64, cams: usize, points: usize, sigma: f64) -> String {
     for j in 0..points {
         let home = j % cams;
         let x = point_in_front(&mut rng, &cameras[home]);
-        let seen: BTreeSet<usize> =
-            (0..rng.random_range(3..=5)).map(|k| (home + k) % cams).collect();
+        let seen: BTreeSet<usize> = (0..rng.random_range(3..=5))
+            .map(|k| (home + k) % cams)
+            .collect();
         for &i in &seen {
-            let Some(p) = cameras[i].project(&x) else { continue };
-            let _ = writeln!(obs, "{i} {j} {} {}", p.x + noise.sample(&mut rng), p.y + noise.sample(&mut rng));
+            let Some(p) = cameras[i].project(&x) else {
+                continue;
+            };
+            let _ = writeln!(
+                obs,
+                "{i} {j} {} {}",
+                p.x + noise.sample(&mut rng),
+                p.y + noise.sample(&mut rng)
+            );
             count += 1;
         }
         xs.push(x);
@@ -124,7 +135,9 @@ fn schur_and_cholesky_reach_the_same_bundle_adjustment() {
         .observations
         .iter()
         .map(|o| {
-            let p = problem.cameras[o.camera].project(&problem.points[o.point]).unwrap();
+            let p = problem.cameras[o.camera]
+                .project(&problem.points[o.point])
+                .unwrap();
             0.5 * (p - o.pixel).norm_squared()
         })
         .sum();
@@ -132,8 +145,20 @@ fn schur_and_cholesky_reach_the_same_bundle_adjustment() {
     assert!((initial_cost - by_hand).abs() < 1e-9 * by_hand);
 
     let fixed = BTreeSet::new();
-    let schur = optimize(&graph, &initial, &fixed, &marquardt(LinearSolverKind::Schur)).unwrap();
-    let chol = optimize(&graph, &initial, &fixed, &marquardt(LinearSolverKind::Cholesky)).unwrap();
+    let schur = optimize(
+        &graph,
+        &initial,
+        &fixed,
+        &marquardt(LinearSolverKind::Schur),
+    )
+    .unwrap();
+    let chol = optimize(
+        &graph,
+        &initial,
+        &fixed,
+        &marquardt(LinearSolverKind::Cholesky),
+    )
+    .unwrap();
     assert_eq!(schur.report.landmarks_eliminated, 300);
     assert_eq!(schur.report.reduced_unknowns, 8 * 9);
     assert!(schur.report.termination.is_converged(), "{}", schur.report);
@@ -141,12 +166,17 @@ fn schur_and_cholesky_reach_the_same_bundle_adjustment() {
     let obs = problem.observations.len() as f64;
     let expected = 0.5 * 0.25 * (2.0 * obs - (8.0 * 9.0 + 900.0));
     let (a, b) = (schur.report.final_cost, chol.report.final_cost);
-    assert!(a < 1.5 * expected && a > 0.5 * expected, "cost {a}, expected ≈ {expected}");
+    assert!(
+        a < 1.5 * expected && a > 0.5 * expected,
+        "cost {a}, expected ≈ {expected}"
+    );
     assert!((a - b).abs() <= 1e-6 * a, "schur {a} vs cholesky {b}");
     // The same estimate, point by point.
     for j in 0..problem.points.len() {
         let k: Key = point_key(j).key();
-        let (Some(Value::Point3(p)), Some(Value::Point3(q))) = (schur.values.value(k), chol.values.value(k)) else {
+        let (Some(Value::Point3(p)), Some(Value::Point3(q))) =
+            (schur.values.value(k), chol.values.value(k))
+        else {
             panic!("point {j} missing")
         };
         assert!((p - q).norm() < 1e-4, "point {j}: {p} vs {q}");
@@ -160,16 +190,26 @@ fn bad_bal_files_are_named_errors() {
         ("1 1 1\n0 0 1.0\n", "file ends where observation y"),
         ("1 1 1\n0 5 1 1\n", "point index 5 is out of range"),
         ("1 1 1\n0 0 1 x\n", "'x' is not a finite number"),
-        ("2 1 1\n0 0 1 1\n1 2 3 4 5 6 7 8 9\n", "file ends where camera parameter"),
-        ("1 1 1\n0 0 1 1\n0 0 0 0 0 0 1 0 0\n1 2 3 4\n", "unexpected '4'"),
+        (
+            "2 1 1\n0 0 1 1\n1 2 3 4 5 6 7 8 9\n",
+            "file ends where camera parameter",
+        ),
+        (
+            "1 1 1\n0 0 1 1\n0 0 0 0 0 0 1 0 0\n1 2 3 4\n",
+            "unexpected '4'",
+        ),
         ("0 1 1\n", "at least one camera"),
     ];
     for (text, message) in cases {
-        let err = BalProblem::parse(Path::new("broken.txt"), text).unwrap_err().to_string();
+        let err = BalProblem::parse(Path::new("broken.txt"), text)
+            .unwrap_err()
+            .to_string();
         assert!(err.starts_with("broken.txt:"), "{err}");
         assert!(err.contains(message), "{err:?} lacks {message:?}");
     }
-    let missing = BalProblem::read(Path::new("no/such/problem.txt")).unwrap_err().to_string();
+    let missing = BalProblem::read(Path::new("no/such/problem.txt"))
+        .unwrap_err()
+        .to_string();
     assert!(missing.starts_with("no/such/problem.txt:"), "{missing}");
 }
 
@@ -177,7 +217,8 @@ fn bad_bal_files_are_named_errors() {
 /// Schur path; skipped when the data is not beside the clone.
 #[test]
 fn real_bal_problem_reaches_the_ceres_cost() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/bal/problem-21-11315-pre.txt");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/bal/problem-21-11315-pre.txt");
     if !path.exists() {
         eprintln!("skipped: {} not found", path.display());
         return;
@@ -191,7 +232,11 @@ fn real_bal_problem_reaches_the_ceres_cost() {
     )
     .unwrap();
     let ceres = 30378.65;
-    assert!(solution.report.final_cost <= ceres * (1.0 + 1e-6), "{}", solution.report);
+    assert!(
+        solution.report.final_cost <= ceres * (1.0 + 1e-6),
+        "{}",
+        solution.report
+    );
     // Written back in BAL format and read again, the cost is unchanged.
     let again = BalProblem::parse(&path, &problem.to_bal_string(&solution.values)).unwrap();
     let cost = again.graph().cost(&again.values()).unwrap();

@@ -255,3 +255,64 @@ fn bad_input_is_a_message_naming_the_file() {
     assert!(e.contains("nope.json") && e.contains("cannot read"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Ten runs in one `optimize` call, one of them corrupted: it is named in the
+/// summary and the error, the nine others are solved, evaluated and written.
+#[test]
+fn batch_optimize_reports_a_corrupt_graph_and_finishes_the_others() {
+    let dir = scratch("batch");
+    let mut graphs = Vec::new();
+    for seed in 1..=10 {
+        let run = dir.join(format!("run{seed:02}"));
+        ok(&[
+            "simulate",
+            "--preset",
+            "conventional",
+            "--seed",
+            &seed.to_string(),
+            "--length-m",
+            "5",
+            "-o",
+            s(&run),
+        ]);
+        graphs.push(run.join("graph.json"));
+    }
+    // Cut run 04's graph in the middle of a record.
+    let text = std::fs::read_to_string(&graphs[3]).unwrap();
+    std::fs::write(&graphs[3], &text[..text.len() / 2]).unwrap();
+    let out_dir = dir.join("results");
+    let mut args: Vec<&str> = vec!["optimize", "-j", "2", "-o", s(&out_dir), "--json"];
+    args.extend(graphs.iter().map(|g| s(g)));
+    let out = rowslam(&args);
+    assert!(!out.status.success(), "a failed run must fail the batch");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("run04/graph.json") && stderr.contains("1 of 10 runs failed"),
+        "{stderr}"
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 10);
+    for (i, line) in lines.iter().enumerate() {
+        let name = format!("run{:02}", i + 1);
+        assert_eq!(line["run"], name.as_str());
+        let result = out_dir.join(format!("{name}.out"));
+        if i == 3 {
+            assert!(
+                line["error"].as_str().unwrap().contains("run04/graph.json"),
+                "{line}"
+            );
+            assert!(!result.exists());
+        } else {
+            assert!(line["error"].is_null(), "{line}");
+            assert!(line["metrics"]["eps1_cm"].as_f64().unwrap() < 3.0, "{line}");
+            assert!(line["iterations"].as_u64().unwrap() > 0);
+            // The result file is a full result that `eval` reads.
+            let table = ok(&["eval", s(&result)]);
+            assert!(table.contains("| joint |"), "{table}");
+        }
+    }
+}

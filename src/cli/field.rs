@@ -1,4 +1,4 @@
-//! The corn-row commands: `simulate`, `optimize`, `eval`, `ablate`.
+//! The corn-row commands `simulate`, `eval` and `ablate` (`optimize` has its own module).
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -69,7 +69,7 @@ pub struct SelectionArgs {
 }
 
 impl SelectionArgs {
-    fn selection(&self) -> anyhow::Result<GraphSelection> {
+    pub(super) fn selection(&self) -> anyhow::Result<GraphSelection> {
         let disabled = parse_kinds(&self.disable).map_err(anyhow::Error::msg)?;
         let mut kernels = Vec::new();
         for spec in &self.kernels {
@@ -90,23 +90,6 @@ impl SelectionArgs {
         }
         Ok(GraphSelection { disabled, kernels })
     }
-}
-
-#[derive(Args)]
-pub struct OptimizeArgs {
-    graph: PathBuf,
-    #[arg(long, value_enum, default_value = "joint")]
-    config: ConfigArg,
-    #[command(flatten)]
-    selection: SelectionArgs,
-    /// Most LM iterations (joint).
-    #[arg(long, default_value_t = 100)]
-    max_iters: usize,
-    /// Result file (default: `<config>.result.json` beside the graph).
-    #[arg(short, long)]
-    output: Option<PathBuf>,
-    #[arg(long)]
-    json: bool,
 }
 
 #[derive(Args)]
@@ -187,14 +170,14 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn config(c: ConfigArg) -> Config {
+pub(super) fn config(c: ConfigArg) -> Config {
     match c {
         ConfigArg::Paper => Config::Paper,
         ConfigArg::Joint => Config::Joint,
     }
 }
 
-fn read_graph(path: &Path) -> anyhow::Result<GraphFile> {
+pub(super) fn read_graph(path: &Path) -> anyhow::Result<GraphFile> {
     Ok(GraphFile::read(path)?)
 }
 
@@ -204,55 +187,6 @@ fn truth_beside(graph: &Path, truth: Option<&Path>) -> anyhow::Result<Truth> {
         None => graph.parent().unwrap_or(Path::new(".")).join("truth.json"),
     };
     Truth::read(&path).map_err(anyhow::Error::from)
-}
-
-pub fn optimize_command(args: OptimizeArgs) -> anyhow::Result<()> {
-    let file = read_graph(&args.graph)?;
-    let selection = args.selection.selection()?;
-    let config = config(args.config);
-    let result = run(
-        &file,
-        &args.graph.to_string_lossy(),
-        config,
-        &selection,
-        &SolverOptions {
-            max_iterations: args.max_iters,
-            ..SolverOptions::default()
-        },
-    )
-    .with_context(|| format!("{}: {} configuration", args.graph.display(), config.name()))?;
-    let out = args.output.clone().unwrap_or_else(|| {
-        args.graph
-            .parent()
-            .unwrap_or(Path::new("."))
-            .join(format!("{}.result.json", config.name()))
-    });
-    result
-        .write(&out)
-        .with_context(|| format!("{}: cannot write", out.display()))?;
-    if args.json {
-        println!(
-            "{}",
-            serde_json::json!({ "output": out, "config": config.name(), "stalks": result.stalks.len(), "solve": result.solve, "solve_seconds": result.solve_seconds, "cost_by_kind": result.cost_by_kind })
-        );
-    } else {
-        let how = result
-            .solve
-            .as_ref()
-            .map_or(String::from("paper estimate"), |s| {
-                format!(
-                    "{} after {} iterations, cost {:.6e} → {:.6e}",
-                    s.termination, s.iterations, s.initial_cost, s.final_cost
-                )
-            });
-        println!(
-            "{}: {} stalks, {how}, {:.3} s",
-            out.display(),
-            result.stalks.len(),
-            result.solve_seconds
-        );
-    }
-    Ok(())
 }
 
 /// The graph a result came from: as recorded, else beside the result.

@@ -4,6 +4,7 @@
 mod bal;
 mod field;
 mod g2o;
+mod optimize;
 mod solver_args;
 
 use std::process::ExitCode;
@@ -35,8 +36,8 @@ enum Command {
     },
     /// Simulate a field run: writes RUN/{scenario.toml, truth.json, graph.json}.
     Simulate(field::SimulateArgs),
-    /// Run a configuration (paper or joint) on a graph file.
-    Optimize(field::OptimizeArgs),
+    /// Run a configuration (paper or joint) on one graph file or a batch of them.
+    Optimize(optimize::OptimizeArgs),
     /// Accuracy of a result against the run's truth.
     Eval(field::EvalArgs),
     /// Paper, joint, and joint without each factor kind, as one table.
@@ -50,7 +51,7 @@ pub fn main() -> ExitCode {
         Command::G2o { command } => g2o::run(command),
         Command::Bal { command } => bal::run(command),
         Command::Simulate(args) => field::simulate_command(args),
-        Command::Optimize(args) => field::optimize_command(args),
+        Command::Optimize(args) => optimize::optimize_command(args),
         Command::Eval(args) => field::eval_command(args),
         Command::Ablate(args) => field::ablate_command(args),
     };
