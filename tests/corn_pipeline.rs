@@ -29,6 +29,7 @@ fn solve(file: &GraphFile, config: Config) -> MapResult {
         config,
         &GraphSelection::default(),
         &SolverOptions::default(),
+        false,
     )
     .unwrap()
 }
@@ -319,6 +320,7 @@ fn the_consistent_preset_fits_its_noise_models() {
         Config::Joint,
         &selection,
         &SolverOptions::default(),
+        false,
     )
     .unwrap();
     let residuals = |kind: &str| -> usize {
@@ -393,6 +395,7 @@ fn joint_runs_without_the_paper_estimate() {
         Config::Paper,
         &GraphSelection::default(),
         &SolverOptions::default(),
+        false,
     )
     .unwrap_err();
     assert!(e.to_string().contains("SfM"), "{e}");

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 
-use crate::eval::{evaluate, Metrics};
+use crate::eval::{evaluate, Metrics, StalkError};
 use crate::frontend::builder::BuilderOptions;
 use crate::graph::io::{GraphFile, GraphSelection};
 use crate::graph::{FactorKind, RobustKernel};
@@ -100,6 +100,9 @@ pub struct EvalArgs {
     /// The truth (default: truth.json beside the graph).
     #[arg(long)]
     truth: Option<PathBuf>,
+    /// Write every matched stalk's error, 1-σ and NEES as CSV here (`-`: stdout).
+    #[arg(long, value_name = "CSV")]
+    stalks: Option<PathBuf>,
     #[arg(long)]
     json: bool,
 }
@@ -210,6 +213,7 @@ fn graph_of(result_path: &Path, result: &MapResult) -> anyhow::Result<PathBuf> {
 
 pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
     let mut rows = Vec::new();
+    let mut stalk_rows = Vec::new();
     for path in &args.results {
         let result = MapResult::read(path)?;
         let graph_path = graph_of(path, &result)?;
@@ -220,15 +224,49 @@ pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
             // One JSON object per result, one per line.
             println!("{}", serde_json::to_string(&m)?);
         }
+        stalk_rows.push((path.clone(), m.stalks.clone()));
         rows.push(Row {
             name: m.config.clone(),
             metrics: Ok(m),
         });
     }
+    if let Some(out) = &args.stalks {
+        let text = stalks_csv(&stalk_rows);
+        if out.as_os_str() == "-" {
+            print!("{text}");
+            return Ok(());
+        }
+        crate::graph::io::write_atomically(out, text.as_bytes())
+            .with_context(|| format!("{}: cannot write", out.display()))?;
+    }
     if !args.json {
         print!("{}", markdown(&rows));
     }
     Ok(())
+}
+
+/// Per-stalk errors of each result as CSV (metres; empty cells where no covariance).
+fn stalks_csv(results: &[(PathBuf, Vec<StalkError>)]) -> String {
+    let mut out = String::from(
+        "result,key,truth_id,along_m,error_x_m,error_y_m,error_z_m,sigma_x_m,sigma_y_m,sigma_z_m,nees\n",
+    );
+    for (path, stalks) in results {
+        for s in stalks {
+            let [ex, ey, ez] = s.error_m;
+            let sigma = s.sigma_m.map_or(",,".to_string(), |[a, b, c]| {
+                format!("{a:.6},{b:.6},{c:.6}")
+            });
+            let nees = s.nees.map_or(String::new(), |v| format!("{v:.6}"));
+            out += &format!(
+                "{},{},{},{:.4},{ex:.6},{ey:.6},{ez:.6},{sigma},{nees}\n",
+                path.display(),
+                s.key,
+                s.truth_id,
+                s.along_m
+            );
+        }
+    }
+    out
 }
 
 /// One row of an ablation table.
@@ -333,9 +371,16 @@ pub fn ablation_rows(
     configs
         .into_iter()
         .map(|(row, config, selection)| {
-            let metrics = run(file, name, config, &selection, &SolverOptions::default())
-                .map_err(|e| e.to_string())
-                .and_then(|map| evaluate(&map, file, truth).map_err(|e| e.to_string()));
+            let metrics = run(
+                file,
+                name,
+                config,
+                &selection,
+                &SolverOptions::default(),
+                false,
+            )
+            .map_err(|e| e.to_string())
+            .and_then(|map| evaluate(&map, file, truth).map_err(|e| e.to_string()));
             Row { name: row, metrics }
         })
         .collect()

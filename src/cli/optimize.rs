@@ -35,6 +35,10 @@ pub struct OptimizeArgs {
     /// LM's linear solver: schur eliminates the stalks first.
     #[arg(long, value_enum, default_value = "cholesky")]
     linear: LinearArg,
+    /// Also compute marginal covariances (joint): every stalk's 3×3 in the
+    /// result, poses and planes in `covariances`.
+    #[arg(long)]
+    covariances: bool,
     /// Runs solved at once (each on one thread).
     #[arg(short = 'j', long, default_value_t = 1)]
     jobs: usize,
@@ -188,6 +192,7 @@ fn solve_one(
         config,
         &selection,
         &options,
+        args.covariances,
     )
     .with_context(|| format!("{}: {} configuration", graph.display(), config.name()))?;
     result

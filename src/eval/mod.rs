@@ -44,6 +44,37 @@ pub struct Metrics {
     pub estimates: usize,
     pub matched: usize,
     pub true_seen: usize,
+    /// Mean normalized estimation error squared eᵀΣ⁻¹e of the matched stalks'
+    /// ground points (3 DOF; 3 on average when the covariances are right), NaN
+    /// without covariances.
+    #[serde(default = "nan")]
+    pub nees_mean: f64,
+    /// Matched stalks with a covariance.
+    #[serde(default)]
+    pub nees_stalks: usize,
+    /// Median horizontal 1-σ, √(σx² + σy²), of the matched stalks (cm).
+    #[serde(default = "nan")]
+    pub sigma_h_cm: f64,
+    /// Every matched stalk's error, in the order along the row.
+    #[serde(skip)]
+    pub stalks: Vec<StalkError>,
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// One matched stalk: its error against the truth and its claimed uncertainty.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StalkError {
+    pub key: String,
+    pub truth_id: u64,
+    /// The true stalk's position along the row (m from the trajectory's centre).
+    pub along_m: f64,
+    /// Estimate − truth of the ground point (m, world).
+    pub error_m: [f64; 3],
+    pub sigma_m: Option<[f64; 3]>,
+    pub nees: Option<f64>,
 }
 
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -320,7 +351,45 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
         }
     }
 
+    // Consistency: each matched stalk's error against its own covariance.
+    let mut stalks = Vec::new();
+    for (id, &i) in &match_of {
+        let Some(t) = truth_by_id.get(id) else {
+            continue;
+        };
+        let est = &map.stalks[i];
+        let e = Vector3::from(est.ground_point) - t;
+        let nees = est.covariance.and_then(|c| {
+            let m = nalgebra::Matrix3::from_fn(|r, q| c[r][q]);
+            m.cholesky().map(|l| e.dot(&l.solve(&e)))
+        });
+        stalks.push(StalkError {
+            key: est.key.clone(),
+            truth_id: *id,
+            along_m: true_line.along(t),
+            error_m: e.into(),
+            sigma_m: est.sigma(),
+            nees,
+        });
+    }
+    stalks.sort_by(|a, b| a.along_m.total_cmp(&b.along_m));
+    let nees: Vec<f64> = stalks.iter().filter_map(|s| s.nees).collect();
+    let mut sigma_h: Vec<f64> = stalks
+        .iter()
+        .filter_map(|s| s.sigma_m.map(|v| 100.0 * v[0].hypot(v[1])))
+        .collect();
+    sigma_h.sort_by(f64::total_cmp);
+    let sigma_h_cm = if sigma_h.is_empty() {
+        f64::NAN
+    } else {
+        sigma_h[sigma_h.len() / 2]
+    };
+
     Ok(Metrics {
+        nees_mean: mean(&nees),
+        nees_stalks: nees.len(),
+        sigma_h_cm,
+        stalks,
         config: map.config.name().to_string(),
         eps1_cm: 100.0 * mean(&eps1),
         eps1_pairs: eps1.len(),

@@ -22,6 +22,7 @@ use crate::graph::io::{
     read_versioned, GraphFile, GraphFileError, GraphSelection, Measurement, VersionedError,
 };
 use crate::graph::{FactorKind, Key, Value, Values};
+use crate::solvers::covariance::marginal_covariances;
 use crate::solvers::{optimize, SolverOptions};
 
 pub const RESULT_FORMAT: &str = "rowslam-result";
@@ -84,6 +85,17 @@ pub struct StalkEstimate {
     /// or the joint's point on the stalk axis at that point's height.
     pub centroid: [f64; 3],
     pub detections: Vec<usize>,
+    /// Marginal covariance of `ground_point` (m², world frame), when asked for.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<[[f64; 3]; 3]>,
+}
+
+impl StalkEstimate {
+    /// 1-σ of each world coordinate (m), when the covariance is known.
+    pub fn sigma(&self) -> Option<[f64; 3]> {
+        self.covariance
+            .map(|c| [c[0][0].sqrt(), c[1][1].sqrt(), c[2][2].sqrt()])
+    }
 }
 
 /// How the solve went (the joint configuration only).
@@ -121,6 +133,17 @@ pub struct MapResult {
     /// Cost ½Σρ per factor kind at the result (selected factors).
     pub cost_by_kind: BTreeMap<String, f64>,
     pub solve_seconds: f64,
+    /// Marginal covariances of poses, planes and mountings in their tangent
+    /// spaces (poses: right perturbation (ω, ρ), rad and m; planes: the Plane3
+    /// tangent (normal 2, distance 1)), row-major, by key; stalks carry theirs.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub covariances: BTreeMap<String, Vec<Vec<f64>>>,
+    /// Time spent on the covariances (s), not part of `solve_seconds`.
+    #[serde(default)]
+    pub covariance_seconds: f64,
+    /// Why covariances were asked for but could not be computed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance_error: Option<String>,
 }
 
 impl MapResult {
@@ -262,6 +285,7 @@ pub fn run(
     config: Config,
     selection: &GraphSelection,
     solver: &SolverOptions,
+    covariances: bool,
 ) -> Result<MapResult, MapError> {
     let start = Instant::now();
     // The joint configuration uses the paper's centroids only for their heights
@@ -303,6 +327,9 @@ pub fn run(
         solve: None,
         cost_by_kind: BTreeMap::new(),
         solve_seconds: 0.0,
+        covariances: BTreeMap::new(),
+        covariance_seconds: 0.0,
+        covariance_error: None,
     };
     match config {
         Config::Paper => {
@@ -322,6 +349,7 @@ pub fn run(
                     centroid: s.centroid.into(),
                     // Every box of the track, for ε2, also those whose ray missed.
                     detections: all_detections(k),
+                    covariance: None,
                 })
                 .collect();
             result.solve_seconds = paper_seconds;
@@ -350,6 +378,27 @@ pub fn run(
                     .map(|(k, c)| (k.name().to_string(), c))
                     .collect();
             }
+            let t = Instant::now();
+            let marginals = if covariances {
+                match marginal_covariances(&graph, &solution.values, &BTreeSet::new()) {
+                    Ok(m) => Some(m),
+                    Err(e) => {
+                        result.covariance_error = Some(e.to_string());
+                        None
+                    }
+                }
+            } else {
+                None
+            };
+            if let Some(m) = &marginals {
+                for (k, c) in m.iter().filter(|(k, _)| k.letter() != 's') {
+                    let rows = (0..c.nrows())
+                        .map(|r| c.row(r).iter().copied().collect())
+                        .collect();
+                    result.covariances.insert(k.to_string(), rows);
+                }
+            }
+            result.covariance_seconds = t.elapsed().as_secs_f64();
             // Variables the selection left out keep their initial values.
             let mut values = all.clone();
             for (k, v) in solution.values.iter() {
@@ -384,6 +433,10 @@ pub fn run(
                             ground_point: (*s).into(),
                             centroid: (s + up * h).into(),
                             detections: all_detections(&k),
+                            covariance: marginals
+                                .as_ref()
+                                .and_then(|m| m.get(k))
+                                .map(|c| [0, 1, 2].map(|r| [0, 1, 2].map(|q| c[(r, q)]))),
                         };
                         let off_plane =
                             plane_of

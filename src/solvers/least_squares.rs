@@ -38,7 +38,11 @@ struct Kept {
 const MIN_DIAGONAL: f64 = 1e-6;
 const MAX_DIAGONAL: f64 = 1e32;
 
-fn pivot_error(graph: &FactorGraph, ne: &NormalEquations, err: CholeskyError) -> SolverError {
+pub(crate) fn pivot_error(
+    graph: &FactorGraph,
+    ne: &NormalEquations,
+    err: CholeskyError,
+) -> SolverError {
     match err {
         CholeskyError::NotPositiveDefinite { scalar } => {
             let (key, component) = ne.locate(scalar);

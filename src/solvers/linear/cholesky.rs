@@ -43,6 +43,31 @@ pub struct SparseCholesky {
 impl SparseCholesky {
     /// Orders and analyses `pattern`. `threads` > 1 lets faer use rayon.
     pub fn new(pattern: &BlockPattern, threads: usize) -> Result<Self, CholeskyError> {
+        let supernodal = pattern.size() >= SUPERNODAL_MIN_SIZE;
+        Self::with_layout(pattern, threads, supernodal)
+    }
+
+    /// Always simplicial, so [`Self::simplicial_factor`] can hand out L.
+    pub fn new_simplicial(pattern: &BlockPattern) -> Result<Self, CholeskyError> {
+        Self::with_layout(pattern, 1, false)
+    }
+
+    /// L of the last factorization in compressed columns (column pointers, row
+    /// indices, values), when the factorization is simplicial.
+    pub fn simplicial_factor(&self) -> Option<(&[usize], &[usize], &[f64])> {
+        match (self.symbolic.raw(), self.factorized) {
+            (SymbolicCholeskyRaw::Simplicial(s), true) => {
+                Some((s.col_ptr(), s.row_idx(), &self.l_values))
+            }
+            _ => None,
+        }
+    }
+
+    fn with_layout(
+        pattern: &BlockPattern,
+        threads: usize,
+        supernodal: bool,
+    ) -> Result<Self, CholeskyError> {
         let n = pattern.size();
         let col_ptr = pattern.col_ptr().to_vec();
         let row_idx = pattern.row_idx().to_vec();
@@ -56,7 +81,7 @@ impl SparseCholesky {
                 // Block-structured systems (6×6 pose blocks) factor 2–3× faster
                 // supernodally even where faer's flop heuristic picks simplicial;
                 // tiny ones (a few dozen unknowns) are faster simplicial.
-                supernodal_flop_ratio_threshold: if n >= SUPERNODAL_MIN_SIZE {
+                supernodal_flop_ratio_threshold: if supernodal {
                     SupernodalThreshold::FORCE_SUPERNODAL
                 } else {
                     SupernodalThreshold::FORCE_SIMPLICIAL
