@@ -2,7 +2,8 @@
 # The main job on the shipped data.
 # 1. The corn row in datasets/field/conventional-10m (a simulated 10 m run; its
 #    README line says how to regenerate it): the paper's estimator and the joint
-#    optimizer, and their accuracy against the run's truth.
+#    optimizer, and their accuracy against the run's truth; the joint map (with
+#    covariances) exported to rerun, CSV, GeoJSON and TUM.
 # 2. The real pose graphs in datasets/posegraph, from their own guess and from the
 #    chordal start, final costs beside GTSAM 4.3's.
 set -euo pipefail
@@ -12,10 +13,14 @@ out=${OUT:-out/demo}
 mkdir -p "$out"
 run=datasets/field/conventional-10m
 echo "== corn row $run: paper vs joint (metrics against $run/truth.json)"
-for config in paper joint; do
-    "$bin" optimize "$run/graph.json" --config "$config" -o "$out/$config.result.json"
-done
+"$bin" optimize "$run/graph.json" --config paper -o "$out/paper.result.json"
+"$bin" optimize "$run/graph.json" --config joint --covariances -o "$out/joint.result.json"
 "$bin" eval "$out/paper.result.json" "$out/joint.result.json"
+echo
+echo "== the joint map out: rerun, CSV (local ENU), GeoJSON (WGS84), TUM"
+"$bin" export "$out/joint.result.json" --rerun "$out/map.rrd" --csv "$out/stalks.csv" \
+    --geojson "$out/stalks.geojson" --tum "$out/trajectory.tum"
+echo "open the map with: rerun $out/map.rrd   (the viewer: pip install rerun-sdk==0.36.3)"
 echo
 echo "== pose graphs in datasets/posegraph"
 printf '%-18s %-8s %16s %16s %6s %9s\n' file init final_cost gtsam_lm iters seconds

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Creates .venv with the Python tools the tests and benchmarks use (GTSAM 4.3, the
-# peer). Idempotent: a venv that has them costs a second.
+# Creates .venv with the Python tools the tests and benchmarks use: GTSAM 4.3 (the
+# peer), and the tools the exports must open in (rerun-sdk of the crate's version,
+# evo, geojson, pymap3d). Idempotent: a venv that has them costs a second.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ ! -x .venv/bin/python ]; then
@@ -8,4 +9,7 @@ if [ ! -x .venv/bin/python ]; then
 fi
 if ! .venv/bin/python -c "import gtsam, numpy; assert gtsam.__version__ == '4.3.0'" 2>/dev/null; then
     .venv/bin/pip install --quiet gtsam==4.3.0 numpy
+fi
+if ! .venv/bin/python -c "import rerun, evo, geojson, pymap3d; assert rerun.__version__ == '0.36.3'" 2>/dev/null; then
+    .venv/bin/pip install --quiet rerun-sdk==0.36.3 evo==1.38.1 geojson==3.3.0 pymap3d==3.2.0
 fi

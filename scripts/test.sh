@@ -9,4 +9,6 @@ scripts/setup_python.sh
 if [ -f ../shared/bench/score_g2o.py ]; then
     export ROWSLAM_PYTHON="$PWD/.venv/bin/python"
 fi
+# The exports are opened by the tools their users have (rerun-sdk, evo, geojson).
+export ROWSLAM_TOOLS_PYTHON="$PWD/.venv/bin/python"
 cargo test --release

@@ -20,7 +20,9 @@
 //! ```
 
 pub mod eval;
+pub mod export;
 pub mod frontend;
+pub mod geo;
 pub mod graph;
 pub mod mapping;
 pub mod run_folder;

@@ -29,7 +29,8 @@ impl RunFolder {
             row_spacing_m: Some(run.truth.row_spacing_m),
             ..options.clone()
         };
-        let (graph, report) = build_graph(&run.measurements, &options)?;
+        let (mut graph, report) = build_graph(&run.measurements, &options)?;
+        graph.origin = Some(run.truth.origin);
         let files = vec![
             ("scenario.toml", run.scenario.to_toml().into_bytes()),
             ("truth.json", serde_json::to_vec(&run.truth)?),

@@ -6,8 +6,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 
+use crate::eval::tum::{self, TumTrajectory};
 use crate::eval::{evaluate, Metrics, StalkError};
-use crate::frontend::builder::BuilderOptions;
+use crate::frontend::builder::{BuilderOptions, SfmEstimator};
+use crate::frontend::convex_distance::{ConvexOptions, DataTerm};
 use crate::graph::io::{GraphFile, GraphSelection};
 use crate::graph::{FactorKind, RobustKernel};
 use crate::mapping::{parse_kinds, run, Config, MapResult};
@@ -40,6 +42,13 @@ pub struct SimulateArgs {
     /// Make each camera's mounting a variable (`e<camera>`) held by a prior.
     #[arg(long)]
     refine_extrinsics: bool,
+    /// The plane-distance estimator: the paper's RANSAC per frame pair, or the
+    /// convex fit of all pairs of a side (L1 or Huber data term, TV between segments).
+    #[arg(long, value_enum, default_value = "ransac")]
+    sfm_estimator: SfmArg,
+    /// The convex estimator's total-variation weight (px per metre of step).
+    #[arg(long, default_value_t = 50.0)]
+    sfm_tv_weight: f64,
     /// Replace RUN if it exists.
     #[arg(long)]
     force: bool,
@@ -48,6 +57,15 @@ pub struct SimulateArgs {
     output: PathBuf,
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum SfmArg {
+    Ransac,
+    /// Convex, L1 data term.
+    L1,
+    /// Convex, Huber data term (k = 2 px).
+    Huber,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -95,8 +113,20 @@ impl SelectionArgs {
 #[derive(Args)]
 pub struct EvalArgs {
     /// Result files written by `optimize` (one table row each).
-    #[arg(required = true)]
+    #[arg(required_unless_present = "tum")]
     results: Vec<PathBuf>,
+    /// Instead: the ATE of this TUM trajectory against `--ref` (as `evo_ape tum
+    /// REF EST --align`).
+    #[arg(
+        long,
+        value_name = "EST",
+        requires = "reference",
+        conflicts_with = "results"
+    )]
+    tum: Option<PathBuf>,
+    /// The reference TUM trajectory for `--tum`.
+    #[arg(long = "ref", value_name = "REF")]
+    reference: Option<PathBuf>,
     /// The truth (default: truth.json beside the graph).
     #[arg(long)]
     truth: Option<PathBuf>,
@@ -150,9 +180,20 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
         let [x, y, z] = parse_offset(o)?;
         scenario.set(&format!("run.offset=[{x:?}, {y:?}, {z:?}]"))?;
     }
+    let convex = |data| {
+        SfmEstimator::Convex(ConvexOptions {
+            data,
+            tv_weight: args.sfm_tv_weight,
+        })
+    };
     let options = BuilderOptions {
         segment_m: args.segment_m,
         refine_extrinsics: args.refine_extrinsics,
+        sfm_estimator: match args.sfm_estimator {
+            SfmArg::Ransac => SfmEstimator::Ransac,
+            SfmArg::L1 => convex(DataTerm::L1),
+            SfmArg::Huber => convex(DataTerm::Huber(2.0)),
+        },
         ..Default::default()
     };
     let folder = RunFolder::simulate(&scenario, args.seed, &options)?;
@@ -193,7 +234,7 @@ fn truth_beside(graph: &Path, truth: Option<&Path>) -> anyhow::Result<Truth> {
 }
 
 /// The graph a result came from: as recorded, else beside the result.
-fn graph_of(result_path: &Path, result: &MapResult) -> anyhow::Result<PathBuf> {
+pub(super) fn graph_of(result_path: &Path, result: &MapResult) -> anyhow::Result<PathBuf> {
     let recorded = PathBuf::from(&result.graph);
     let beside = result_path
         .parent()
@@ -212,6 +253,23 @@ fn graph_of(result_path: &Path, result: &MapResult) -> anyhow::Result<PathBuf> {
 }
 
 pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
+    if let (Some(est), Some(reference)) = (&args.tum, &args.reference) {
+        let (e, r) = (TumTrajectory::read(est)?, TumTrajectory::read(reference)?);
+        let (ate, pairs) = tum::ate(&r, &e)?;
+        if args.json {
+            println!(
+                "{}",
+                serde_json::json!({ "ate_m": ate, "pairs": pairs, "est": est, "ref": reference })
+            );
+        } else {
+            println!(
+                "ATE {ate:.9} m over {pairs} associated poses (SE(3)-aligned; {} vs {})",
+                est.display(),
+                reference.display()
+            );
+        }
+        return Ok(());
+    }
     let mut rows = Vec::new();
     let mut stalk_rows = Vec::new();
     for path in &args.results {

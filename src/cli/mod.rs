@@ -2,6 +2,7 @@
 //! tables or one JSON object per command (`--json`).
 
 mod bal;
+mod export;
 mod field;
 mod g2o;
 mod optimize;
@@ -29,6 +30,8 @@ enum Command {
         #[command(subcommand)]
         command: g2o::G2oCommand,
     },
+    /// Write a result's map to rerun, CSV, GeoJSON and/or TUM.
+    Export(export::ExportArgs),
     /// Bundle adjustment of BAL problems.
     Bal {
         #[command(subcommand)]
@@ -50,6 +53,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::G2o { command } => g2o::run(command),
         Command::Bal { command } => bal::run(command),
+        Command::Export(args) => export::export_command(args),
         Command::Simulate(args) => field::simulate_command(args),
         Command::Optimize(args) => optimize::optimize_command(args),
         Command::Eval(args) => field::eval_command(args),

@@ -10,6 +10,7 @@
 //! duplicates, count error and ATE (m, with and without SE(3) Umeyama alignment).
 
 pub mod alignment;
+pub mod tum;
 
 use std::collections::BTreeMap;
 

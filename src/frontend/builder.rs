@@ -12,9 +12,10 @@ use std::collections::BTreeMap;
 
 use nalgebra::Vector3;
 
+use super::convex_distance::{solve_segments, ConvexOptions, DistanceRow};
 use super::initializer::{self, InitError, PaperEstimate};
 use super::observations::Measurements;
-use super::sfm_distance::{estimate_plane_distance, SfmError, SfmOptions};
+use super::sfm_distance::{estimate_plane_distance, linearized_rows, SfmError, SfmOptions};
 use crate::graph::io::{GraphFile, Measurement};
 use crate::graph::key::{E, G, P, S, X};
 use crate::graph::{FactorKind, Key, Plane3, RobustKernel, Unit3, Value, SE3, SO3};
@@ -45,11 +46,24 @@ pub struct BuilderOptions {
     pub detection_kernel: Option<RobustKernel>,
     pub sfm_kernel: Option<RobustKernel>,
     pub sfm: SfmOptions,
+    /// How each frame pair's d_p is estimated: the paper's RANSAC per pair, or
+    /// the convex L1/Huber + total-variation fit of all pairs of a side at once.
+    pub sfm_estimator: SfmEstimator,
     /// Refine each camera's mounting: an `e<camera>` variable (body_from_camera)
     /// in every camera factor, held near the calibration by an `extrinsic_prior`.
     pub refine_extrinsics: bool,
     /// 1-σ of that prior (ω rad, ρ m).
     pub extrinsic_sigmas: [f64; 6],
+}
+
+/// The plane-distance estimator behind the `sfm_distance` records.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SfmEstimator {
+    /// The paper's: one-point RANSAC and Gauss-Newton per frame pair.
+    Ransac,
+    /// [`super::convex_distance`]: one offset per plane segment and side from
+    /// every match of the side, evaluated at each pair's frame.
+    Convex(ConvexOptions),
 }
 
 impl Default for BuilderOptions {
@@ -67,6 +81,7 @@ impl Default for BuilderOptions {
             detection_kernel: Some(RobustKernel::Cauchy(3.0)),
             sfm_kernel: Some(RobustKernel::Huber(1.345)),
             sfm: SfmOptions::default(),
+            sfm_estimator: SfmEstimator::Ransac,
             refine_extrinsics: false,
             extrinsic_sigmas: [0.01; 6],
         }
@@ -300,6 +315,7 @@ pub fn build_graph(
     let mut cameras = vec![m.front.clone()];
     cameras.extend(m.sides.iter().cloned());
     let mut file = GraphFile::new(cameras, options.row_spacing_m);
+    file.keyframe_stamps = m.keyframe_stamps.clone();
     let mut report = BuildReport {
         keyframes: m.keyframe_stamps.len(),
         ..Default::default()
@@ -432,6 +448,8 @@ pub fn build_graph(
         ground: ground_obs,
         lines,
     } = initializer::plane_observations(&file, &chain)?;
+    // Per pair: the camera-1 plane normal, the relative pose and n·c of camera 1.
+    let mut convex_pairs: BTreeMap<usize, Vec<ConvexPair>> = BTreeMap::new();
     for f in &m.matches {
         let a = x(f.frame_a);
         let (Some(g), Some(line)) = (
@@ -449,32 +467,65 @@ pub fn build_graph(
         let b_from_a = world_from_b.between(&world_from_a);
         let n_a = world_from_a.rotation.inverse().act(n_world.vector());
         let k = m.sides[f.camera].intrinsics;
-        match estimate_plane_distance(
-            &f.pairs,
-            &k,
-            b_from_a.rotation.matrix(),
-            &b_from_a.translation,
-            &n_a,
-            &options.sfm,
-        ) {
-            Ok(est) => {
+        let (r, c) = (b_from_a.rotation.matrix(), &b_from_a.translation);
+        let result = match options.sfm_estimator {
+            SfmEstimator::Ransac => estimate_plane_distance(&f.pairs, &k, r, c, &n_a, &options.sfm)
+                .map(|est| Some((est.distance, est.sigma))),
+            SfmEstimator::Convex(_) => {
+                linearized_rows(&f.pairs, &k, r, c, &n_a, &options.sfm).map(|(d0, rows)| {
+                    convex_pairs.entry(f.camera).or_default().push(ConvexPair {
+                        frame_a: f.frame_a,
+                        frame_b: f.frame_b,
+                        segment: segment[f.frame_a],
+                        normal_dot_centre: n_world.vector().dot(&world_from_a.translation),
+                        d0,
+                        rows,
+                    });
+                    None
+                })
+            }
+        };
+        match result {
+            Ok(Some((distance, sigma))) => {
                 report.sfm_estimates += 1;
-                let meas = Measurement::PlaneDistance {
-                    camera: cam,
-                    distance: est.distance,
-                    partner: f.frame_b,
-                };
-                let sigma = est.sigma.max(options.sfm_sigma_floor);
-                file.add(
-                    FactorKind::SfmDistance,
-                    &[x(f.frame_a), corn_key(segment[f.frame_a], f.camera, sides)],
-                    meas,
-                    vec![sigma],
-                    options.sfm_kernel,
+                add_plane_distance(
+                    &mut file,
+                    options,
+                    f.camera,
+                    f.frame_a,
+                    f.frame_b,
+                    segment[f.frame_a],
+                    sides,
+                    distance,
+                    sigma,
                 );
             }
+            Ok(None) => {}
             Err(SfmError::SmallTranslation { .. }) => report.sfm_small_translation += 1,
             Err(_) => report.sfm_no_consensus += 1,
+        }
+    }
+    if let SfmEstimator::Convex(convex) = options.sfm_estimator {
+        for (camera, pairs) in &convex_pairs {
+            for (pair, distance, sigma) in convex_distances(pairs, &convex, &options.sfm)? {
+                match (distance, sigma) {
+                    (Some(d), Some(s)) => {
+                        report.sfm_estimates += 1;
+                        add_plane_distance(
+                            &mut file,
+                            options,
+                            *camera,
+                            pair.frame_a,
+                            pair.frame_b,
+                            pair.segment,
+                            sides,
+                            d,
+                            s,
+                        );
+                    }
+                    _ => report.sfm_no_consensus += 1,
+                }
+            }
         }
     }
 
@@ -752,4 +803,96 @@ fn add_relations_and_values(
         file.variables.iter().map(|v| v.key.clone()).collect();
     file.factors
         .retain(|r| r.keys.iter().all(|k| valued.contains(k)));
+}
+
+/// One frame pair's rows for the convex estimator.
+struct ConvexPair {
+    frame_a: usize,
+    frame_b: usize,
+    segment: u64,
+    /// n·c: the world plane offset D gives d_p = n·c + D at camera 1.
+    normal_dot_centre: f64,
+    d0: f64,
+    /// (e, ∂e/∂d_p) per pixel coordinate, at d0.
+    rows: Vec<(f64, f64)>,
+}
+
+/// The convex fit of one side's pairs, then per pair d_p = n·c + D_segment and
+/// its 1-σ: the robust residual scale (1.4826·MAD) over √Σ∂e² of the rows within
+/// 3 scales (or the inlier threshold); `None` with fewer inlier matches than
+/// the RANSAC path needs.
+fn convex_distances<'a>(
+    pairs: &'a [ConvexPair],
+    convex: &ConvexOptions,
+    sfm: &SfmOptions,
+) -> Result<Vec<(&'a ConvexPair, Option<f64>, Option<f64>)>, BuildError> {
+    let mut used: Vec<u64> = pairs.iter().map(|p| p.segment).collect();
+    used.sort_unstable();
+    used.dedup();
+    let index = |s: u64| used.binary_search(&s).unwrap_or(0);
+    let mut rows = Vec::new();
+    for p in pairs {
+        for &(e, j) in &p.rows {
+            // e + j·(d_p − d0) with d_p = n·c + D.
+            rows.push(DistanceRow {
+                segment: index(p.segment),
+                slope: j,
+                offset: e + j * (p.normal_dot_centre - p.d0),
+            });
+        }
+    }
+    let offsets = solve_segments(&rows, used.len(), convex)
+        .map_err(|e| BuildError::BadOptions(format!("convex SfM estimator: {e}")))?;
+    Ok(pairs
+        .iter()
+        .map(|p| {
+            let d = p.normal_dot_centre + offsets[index(p.segment)];
+            let residuals: Vec<(f64, f64)> = p
+                .rows
+                .iter()
+                .map(|&(e, j)| (e + j * (d - p.d0), j))
+                .collect();
+            let mut abs: Vec<f64> = residuals.iter().map(|r| r.0.abs()).collect();
+            abs.sort_by(f64::total_cmp);
+            let scale = 1.4826 * abs.get(abs.len() / 2).copied().unwrap_or(f64::INFINITY);
+            let limit = (3.0 * scale).max(sfm.inlier_px);
+            let inliers: Vec<&(f64, f64)> =
+                residuals.iter().filter(|r| r.0.abs() < limit).collect();
+            let jtj: f64 = inliers.iter().map(|r| r.1 * r.1).sum();
+            // Two rows per match.
+            if inliers.len() < 2 * sfm.min_inliers || !(jtj > 0.0) {
+                return (p, None, None);
+            }
+            let rms =
+                (inliers.iter().map(|r| r.0 * r.0).sum::<f64>() / inliers.len() as f64).sqrt();
+            (p, Some(d), Some(rms.max(1e-3) / jtj.sqrt()))
+        })
+        .collect())
+}
+
+/// One `sfm_distance` record: pose x(frame_a) and the side's corn plane of its segment.
+#[allow(clippy::too_many_arguments)]
+fn add_plane_distance(
+    file: &mut GraphFile,
+    options: &BuilderOptions,
+    camera: usize,
+    frame_a: usize,
+    frame_b: usize,
+    segment: u64,
+    sides: usize,
+    distance: f64,
+    sigma: f64,
+) {
+    let meas = Measurement::PlaneDistance {
+        camera: 1 + camera,
+        distance,
+        partner: frame_b,
+    };
+    file.add(
+        FactorKind::SfmDistance,
+        &[X(frame_a as u64).key(), corn_key(segment, camera, sides)],
+        meas,
+        vec![sigma.max(options.sfm_sigma_floor)],
+        options.sfm_kernel,
+    );
 }

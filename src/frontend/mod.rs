@@ -5,6 +5,7 @@
 
 pub use crate::graph::camera;
 pub mod builder;
+pub mod convex_distance;
 pub mod initializer;
 pub mod observations;
 pub mod sfm_distance;

@@ -110,16 +110,52 @@ impl MatchModel {
     }
 }
 
-/// Estimates d_p from `pairs` ([u₁, v₁, u₂, v₂] px). `r_21`, `c_21`: camera 2 from
-/// camera 1 (X₂ = R·X₁ + c); `normal`: n_p in camera 1.
-pub fn estimate_plane_distance(
+/// One frame pair's reprojection rows linearized in d_p at a start d₀ (the
+/// median of the single-match hypotheses), for the convex estimator: each match
+/// gives (e_u, ∂e_u/∂d) and (e_v, ∂e_v/∂d) in px and px/m. Arguments as
+/// [`estimate_plane_distance`].
+pub fn linearized_rows(
     pairs: &[[f64; 4]],
     k: &Intrinsics,
     r_21: &Matrix3<f64>,
     c_21: &Vector3<f64>,
     normal: &Vector3<f64>,
     options: &SfmOptions,
-) -> Result<SfmEstimate, SfmError> {
+) -> Result<(f64, Vec<(f64, f64)>), SfmError> {
+    let models = match_models(pairs, k, r_21, c_21, normal, options)?;
+    let mut hypotheses: Vec<f64> = models
+        .iter()
+        .filter_map(|m| m.hypothesis())
+        .filter(|d| d.abs() <= options.max_distance_m)
+        .collect();
+    if hypotheses.len() < options.min_inliers {
+        return Err(SfmError::TooFewInliers {
+            inliers: hypotheses.len(),
+            matches: pairs.len(),
+            needed: options.min_inliers,
+        });
+    }
+    hypotheses.sort_by(f64::total_cmp);
+    let d0 = hypotheses[hypotheses.len() / 2];
+    let mut rows = Vec::with_capacity(2 * models.len());
+    for m in &models {
+        if let Some((e, j)) = m.linearize(d0) {
+            rows.push((e.x, j.x));
+            rows.push((e.y, j.y));
+        }
+    }
+    Ok((d0, rows))
+}
+
+/// Checks the geometry and builds each finite match's model.
+fn match_models(
+    pairs: &[[f64; 4]],
+    k: &Intrinsics,
+    r_21: &Matrix3<f64>,
+    c_21: &Vector3<f64>,
+    normal: &Vector3<f64>,
+    options: &SfmOptions,
+) -> Result<Vec<MatchModel>, SfmError> {
     if !(r_21
         .iter()
         .chain(c_21.iter())
@@ -137,7 +173,7 @@ pub fn estimate_plane_distance(
     }
     let kk = k.matrix();
     let s = kk * c_21;
-    let models: Vec<MatchModel> = pairs
+    Ok(pairs
         .iter()
         .filter(|p| p.iter().all(|v| v.is_finite()))
         .filter_map(|p| {
@@ -150,7 +186,20 @@ pub fn estimate_plane_distance(
                 observed: Vector2::new(p[2], p[3]),
             })
         })
-        .collect();
+        .collect())
+}
+
+/// Estimates d_p from `pairs` ([u₁, v₁, u₂, v₂] px). `r_21`, `c_21`: camera 2 from
+/// camera 1 (X₂ = R·X₁ + c); `normal`: n_p in camera 1.
+pub fn estimate_plane_distance(
+    pairs: &[[f64; 4]],
+    k: &Intrinsics,
+    r_21: &Matrix3<f64>,
+    c_21: &Vector3<f64>,
+    normal: &Vector3<f64>,
+    options: &SfmOptions,
+) -> Result<SfmEstimate, SfmError> {
+    let models = match_models(pairs, k, r_21, c_21, normal, options)?;
     let too_few = |inliers| SfmError::TooFewInliers {
         inliers,
         matches: pairs.len(),

@@ -3,6 +3,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+pub use crate::geo::GeoOrigin;
 use crate::graph::io::PoseRecord;
 
 pub const TRUTH_FORMAT: &str = "rowslam-truth";
@@ -25,13 +26,6 @@ pub struct Truth {
     /// frames" counts boxes the graph left out (tracks of one box).
     #[serde(default)]
     pub detection_keyframes: Vec<usize>,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct GeoOrigin {
-    pub latitude_deg: f64,
-    pub longitude_deg: f64,
-    pub altitude_m: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use super::versioned::{parse_versioned, read_versioned, VersionedError};
 use super::PoseRecord;
+use crate::geo::GeoOrigin;
 use crate::graph::factors::{
     BetweenSE3, CornLineFactor, GnssFactor, GroundPlaneFactor, ParallelPlanesFactor,
     PerpendicularPlanesFactor, Pinhole, PlaneDistanceFactor, PointOnPlaneFactor, PriorSE3,
@@ -56,6 +57,12 @@ pub struct GraphFile {
     pub row_spacing_m: Option<f64>,
     pub variables: Vec<VariableRecord>,
     pub factors: Vec<FactorRecord>,
+    /// Time of each keyframe (s; keyframe i is x{i}), for trajectories out.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub keyframe_stamps: Vec<f64>,
+    /// Where the world frame (local ENU) sits on the globe, when known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub origin: Option<GeoOrigin>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -221,6 +228,8 @@ impl GraphFile {
             row_spacing_m,
             variables: Vec::new(),
             factors: Vec::new(),
+            keyframe_stamps: Vec::new(),
+            origin: None,
         }
     }
 
