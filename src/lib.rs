@@ -25,6 +25,7 @@ pub mod frontend;
 pub mod geo;
 pub mod graph;
 pub mod mapping;
+pub mod plots;
 pub mod run_folder;
 pub mod sim;
 pub mod solvers;

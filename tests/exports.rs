@@ -224,3 +224,41 @@ fn bad_tum_files_and_missing_origins_are_named_errors() {
     );
     assert!(!dir.join("x.csv").exists());
 }
+
+/// `ablate --plot` and `eval --plot` write PNG files (checked by their header and
+/// size); a folder that does not exist is a named error and leaves nothing.
+#[test]
+fn plots_are_png_files() {
+    let (dir, result) = exported_run("plots");
+    let graph = dir.join("run/graph.json");
+    let bars = dir.join("ablation.png");
+    let along = dir.join("along.png");
+    rowslam(&["ablate", s(&graph), "--plot", s(&bars)]);
+    rowslam(&["eval", s(&result), "--plot", s(&along)]);
+    for png in [&bars, &along] {
+        let bytes = std::fs::read(png).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", png.display());
+        // IHDR: width and height, big-endian, after the 8-byte signature and 8 bytes of chunk header.
+        let width = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+        assert!(
+            width >= 1000 && bytes.len() > 20_000,
+            "{}: {width} px, {} bytes",
+            png.display(),
+            bytes.len()
+        );
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_rowslam"))
+        .args([
+            "eval",
+            s(&result),
+            "--plot",
+            s(&dir.join("no/such/folder/x.png")),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("no/such/folder"),
+        "{stderr}"
+    );
+}

@@ -133,6 +133,9 @@ pub struct EvalArgs {
     /// Write every matched stalk's error, 1-σ and NEES as CSV here (`-`: stdout).
     #[arg(long, value_name = "CSV")]
     stalks: Option<PathBuf>,
+    /// Draw the stalk error along the row (one series per result) as PNG.
+    #[arg(long, value_name = "PNG")]
+    plot: Option<PathBuf>,
     #[arg(long)]
     json: bool,
 }
@@ -148,6 +151,9 @@ pub struct AblateArgs {
     /// Also write the table as CSV here.
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Also draw the table as bar charts (ε1, absolute RMSE, ε2) in this PNG.
+    #[arg(long, value_name = "PNG")]
+    plot: Option<PathBuf>,
     #[arg(long)]
     json: bool,
 }
@@ -287,6 +293,14 @@ pub fn eval_command(args: EvalArgs) -> anyhow::Result<()> {
             name: m.config.clone(),
             metrics: Ok(m),
         });
+    }
+    if let Some(png) = &args.plot {
+        let series: Vec<(String, Vec<StalkError>)> = rows
+            .iter()
+            .zip(&stalk_rows)
+            .map(|(r, (_, s))| (r.name.clone(), s.clone()))
+            .collect();
+        crate::plots::stalk_error_chart(&series, png)?;
     }
     if let Some(out) = &args.stalks {
         let text = stalks_csv(&stalk_rows);
@@ -456,6 +470,13 @@ pub fn ablate_command(args: AblateArgs) -> anyhow::Result<()> {
     if let Some(path) = &args.csv {
         crate::graph::io::write_atomically(path, csv(&rows).as_bytes())
             .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    if let Some(png) = &args.plot {
+        let bars: Vec<(String, Result<Metrics, String>)> = rows
+            .iter()
+            .map(|r| (r.name.clone(), r.metrics.clone()))
+            .collect();
+        crate::plots::ablation_chart(&bars, png)?;
     }
     if args.json {
         let json: Vec<serde_json::Value> = rows

@@ -448,24 +448,52 @@ pub fn build_graph(
         ground: ground_obs,
         lines,
     } = initializer::plane_observations(&file, &chain)?;
-    // Per pair: the camera-1 plane normal, the relative pose and n·c of camera 1.
-    let mut convex_pairs: BTreeMap<usize, Vec<ConvexPair>> = BTreeMap::new();
-    for f in &m.matches {
+    // Per pair: the world corn-plane normal at frame a, world_from_a, b_from_a.
+    let geometry = |f: &crate::frontend::observations::FrameMatches| -> Result<Option<(Vector3<f64>, SE3, SE3)>, BuildError> {
         let a = x(f.frame_a);
         let (Some(g), Some(line)) = (
             initializer::nearest(&ground_obs, a).map(|p| *p.normal().vector()),
             initializer::nearest(&lines, a),
         ) else {
-            continue;
+            return Ok(None);
         };
         let Some(n_world) = initializer::corn_normal(&g, &line) else {
-            continue;
+            return Ok(None);
         };
         let cam = 1 + f.camera;
         let world_from_a = initializer::world_from_camera(&file, &poses[f.frame_a], cam)?;
         let world_from_b = initializer::world_from_camera(&file, &poses[f.frame_b], cam)?;
-        let b_from_a = world_from_b.between(&world_from_a);
-        let n_a = world_from_a.rotation.inverse().act(n_world.vector());
+        Ok(Some((*n_world.vector(), world_from_a, world_from_b.between(&world_from_a))))
+    };
+    let geometries: Vec<Option<(Vector3<f64>, SE3, SE3)>> =
+        m.matches.iter().map(geometry).collect::<Result<_, _>>()?;
+    // The convex estimator fits one plane per segment and side: its normal is the
+    // mean of the frames' normals, its offset D measured at the mean camera centre
+    // (so a normal's noise is not multiplied by the distance from the origin).
+    let mut segment_frames: BTreeMap<(usize, u64), (Vector3<f64>, Vector3<f64>, f64)> =
+        BTreeMap::new();
+    if matches!(options.sfm_estimator, SfmEstimator::Convex(_)) {
+        for (f, g) in m.matches.iter().zip(&geometries) {
+            if let Some((n, world_from_a, _)) = g {
+                let e = segment_frames
+                    .entry((f.camera, segment[f.frame_a]))
+                    .or_insert((Vector3::zeros(), Vector3::zeros(), 0.0));
+                e.0 += n;
+                e.1 += world_from_a.translation;
+                e.2 += 1.0;
+            }
+        }
+    }
+    let mut convex_pairs: BTreeMap<usize, Vec<ConvexPair>> = BTreeMap::new();
+    for (f, g) in m.matches.iter().zip(&geometries) {
+        let Some((n_frame, world_from_a, b_from_a)) = *g else {
+            continue;
+        };
+        let (n_world, anchor) = match segment_frames.get(&(f.camera, segment[f.frame_a])) {
+            Some((n, c, count)) => (n.normalize(), c / *count),
+            None => (n_frame, world_from_a.translation),
+        };
+        let n_a = world_from_a.rotation.inverse().act(&n_world);
         let k = m.sides[f.camera].intrinsics;
         let (r, c) = (b_from_a.rotation.matrix(), &b_from_a.translation);
         let result = match options.sfm_estimator {
@@ -477,7 +505,7 @@ pub fn build_graph(
                         frame_a: f.frame_a,
                         frame_b: f.frame_b,
                         segment: segment[f.frame_a],
-                        normal_dot_centre: n_world.vector().dot(&world_from_a.translation),
+                        normal_dot_centre: n_world.dot(&(world_from_a.translation - anchor)),
                         d0,
                         rows,
                     });
@@ -810,17 +838,17 @@ struct ConvexPair {
     frame_a: usize,
     frame_b: usize,
     segment: u64,
-    /// n·c: the world plane offset D gives d_p = n·c + D at camera 1.
+    /// n·(c − anchor): the segment plane's offset D gives d_p = n·(c − anchor) + D
+    /// at camera 1.
     normal_dot_centre: f64,
     d0: f64,
     /// (e, ∂e/∂d_p) per pixel coordinate, at d0.
     rows: Vec<(f64, f64)>,
 }
 
-/// The convex fit of one side's pairs, then per pair d_p = n·c + D_segment and
-/// its 1-σ: the robust residual scale (1.4826·MAD) over √Σ∂e² of the rows within
-/// 3 scales (or the inlier threshold); `None` with fewer inlier matches than
-/// the RANSAC path needs.
+/// The convex fit of one side's pairs, then per pair d_p = n·(c − anchor) +
+/// D_segment and its 1-σ as the RANSAC path computes it (inlier RMS over
+/// √Σ∂e²); `None` with fewer inlier matches than that path needs.
 fn convex_distances<'a>(
     pairs: &'a [ConvexPair],
     convex: &ConvexOptions,
@@ -852,12 +880,13 @@ fn convex_distances<'a>(
                 .iter()
                 .map(|&(e, j)| (e + j * (d - p.d0), j))
                 .collect();
-            let mut abs: Vec<f64> = residuals.iter().map(|r| r.0.abs()).collect();
-            abs.sort_by(f64::total_cmp);
-            let scale = 1.4826 * abs.get(abs.len() / 2).copied().unwrap_or(f64::INFINITY);
-            let limit = (3.0 * scale).max(sfm.inlier_px);
-            let inliers: Vec<&(f64, f64)> =
-                residuals.iter().filter(|r| r.0.abs() < limit).collect();
+            // The pair's inliers to the fitted plane, as RANSAC counts them: a
+            // pair the fit does not explain (L1 breaks down beyond half outliers)
+            // gives no distance rather than a wrong one.
+            let inliers: Vec<&(f64, f64)> = residuals
+                .iter()
+                .filter(|r| r.0.abs() < sfm.inlier_px)
+                .collect();
             let jtj: f64 = inliers.iter().map(|r| r.1 * r.1).sum();
             // Two rows per match.
             if inliers.len() < 2 * sfm.min_inliers || !(jtj > 0.0) {
