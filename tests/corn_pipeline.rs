@@ -408,3 +408,71 @@ fn joint_runs_without_the_paper_estimate() {
     // Both ways of finding the height put the ε2 point where the boxes are.
     assert!(m.eps2_u_px < 1.2 * m_paper_heights.eps2_u_px + 1.0, "{m:?}");
 }
+
+/// The Schur path (stalks eliminated) reaches the joint optimum of plain Cholesky
+/// on a corn row, with the same stalks.
+#[test]
+fn schur_and_cholesky_agree_on_a_corn_row() {
+    let r = sim("conventional", 6, 12.0, &[]);
+    let (file, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
+    let solve_with = |linear| {
+        run(
+            &file,
+            "graph.json",
+            Config::Joint,
+            &GraphSelection::default(),
+            &SolverOptions {
+                linear_solver: linear,
+                ..SolverOptions::default()
+            },
+            false,
+        )
+        .unwrap()
+    };
+    let chol = solve_with(rowslam::solvers::LinearSolverKind::Cholesky);
+    let schur = solve_with(rowslam::solvers::LinearSolverKind::Schur);
+    let (a, b) = (chol.solve.unwrap(), schur.solve.unwrap());
+    assert!(
+        (a.final_cost - b.final_cost).abs() <= 1e-6 * a.final_cost,
+        "{a:?} {b:?}"
+    );
+    assert_eq!(chol.stalks.len(), schur.stalks.len());
+    for (p, q) in chol.stalks.iter().zip(&schur.stalks) {
+        let d = Vector3::from(p.ground_point) - Vector3::from(q.ground_point);
+        assert!(d.norm() < 1e-4, "{}: {d}", p.key);
+    }
+}
+
+/// Covariances of a consistent run: every stalk gets one, positive definite and
+/// of centimetre size, and the result file keeps them for eval.
+#[test]
+fn joint_covariances_cover_every_stalk() {
+    let r = sim("consistent", 2, 10.0, &[]);
+    let (file, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
+    let map = run(
+        &file,
+        "graph.json",
+        Config::Joint,
+        &GraphSelection::default(),
+        &SolverOptions::default(),
+        true,
+    )
+    .unwrap();
+    assert!(map.covariance_error.is_none(), "{:?}", map.covariance_error);
+    assert!(!map.stalks.is_empty());
+    for s in &map.stalks {
+        let c = s.covariance.unwrap();
+        let m = nalgebra::Matrix3::from_fn(|i, j| c[i][j]);
+        assert!(m.cholesky().is_some(), "{}: {m}", s.key);
+        let sigma = s.sigma().unwrap();
+        assert!(
+            sigma.iter().all(|v| *v > 1e-4 && *v < 0.2),
+            "{}: {sigma:?}",
+            s.key
+        );
+    }
+    assert!(map.covariances.keys().any(|k| k.starts_with('x')));
+    let m = evaluate(&map, &file, &r.truth).unwrap();
+    assert_eq!(m.nees_stalks, m.matched);
+    assert!(m.nees_mean > 0.5 && m.nees_mean < 10.0, "{}", m.nees_mean);
+}

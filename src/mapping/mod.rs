@@ -106,6 +106,12 @@ pub struct SolveSummary {
     pub iterations: usize,
     pub initial_cost: f64,
     pub final_cost: f64,
+    /// Linear solves tried (accepted steps and rejected ones).
+    #[serde(default)]
+    pub linear_solves: usize,
+    /// Cost after each accepted step, from the initial one.
+    #[serde(default)]
+    pub cost_history: Vec<f64>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -370,6 +376,8 @@ pub fn run(
                 iterations: report.iterations,
                 initial_cost: report.initial_cost,
                 final_cost: report.final_cost,
+                linear_solves: report.linear_solves,
+                cost_history: report.cost_history.clone(),
             });
             result.solve_seconds = report.total_seconds;
             if let Ok(costs) = graph.cost_by_kind(&solution.values) {
