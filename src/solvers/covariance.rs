@@ -131,6 +131,7 @@ pub fn marginal_covariances(
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use crate::graph::factors::{BetweenSE3, PriorSE3};

@@ -214,7 +214,7 @@ impl BalProblem {
     /// One reprojection factor per observation, unit noise, no kernel.
     pub fn graph(&self) -> FactorGraph {
         let mut graph = FactorGraph::new();
-        let noise = NoiseModel::isotropic(2, 1.0).unwrap_or_else(|_| unreachable!());
+        let noise = NoiseModel::unit(2);
         for o in &self.observations {
             graph.add(
                 SnavelyReprojectionFactor::new(

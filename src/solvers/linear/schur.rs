@@ -326,6 +326,7 @@ impl SchurComplement {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use nalgebra::{DMatrix, DVector};
