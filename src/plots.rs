@@ -45,16 +45,21 @@ fn atomically(
     path: &Path,
     draw: impl FnOnce(&Path) -> Result<(), PlotError>,
 ) -> Result<(), PlotError> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or_else(|| Path::new("."));
-    let tmp = dir.join(format!(".rowslam-plot-{}.png", std::process::id()));
-    let outcome = draw(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| error(path, e)));
-    if outcome.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+    crate::graph::io::replace_atomically(path, draw).map_err(|mut e: PlotError| {
+        if e.path.as_os_str().is_empty() {
+            e.path = path.to_path_buf();
+        }
+        e
+    })
+}
+
+impl From<std::io::Error> for PlotError {
+    fn from(e: std::io::Error) -> Self {
+        PlotError {
+            path: std::path::PathBuf::new(),
+            message: e.to_string(),
+        }
     }
-    outcome
 }
 
 /// Colours of successive series.

@@ -112,8 +112,8 @@ fn write_rerun(
     graph: Option<&crate::graph::io::GraphFile>,
     path: &Path,
 ) -> anyhow::Result<()> {
-    crate::export::rerun_map::write_rrd(result, graph, path)?;
-    Ok(())
+    crate::export::rerun_map::write_rrd(result, graph, path)
+        .with_context(|| format!("{}: cannot write the rerun map", path.display()))
 }
 
 #[cfg(not(feature = "rerun"))]

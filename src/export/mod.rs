@@ -10,11 +10,8 @@ pub mod rerun_map;
 pub enum ExportError {
     #[error("{0}")]
     Missing(String),
-    #[error("{path}: {error}")]
-    Io {
-        path: std::path::PathBuf,
-        error: std::io::Error,
-    },
     #[error("rerun: {0}")]
     Rerun(String),
+    #[error("{0}")]
+    File(#[from] std::io::Error),
 }

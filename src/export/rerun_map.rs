@@ -88,25 +88,7 @@ pub fn write_rrd(
     graph: Option<&GraphFile>,
     path: &Path,
 ) -> Result<(), ExportError> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or_else(|| Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "map.rrd".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let outcome = log_map(result, graph, &tmp).and_then(|()| {
-        std::fs::rename(&tmp, path).map_err(|error| ExportError::Io {
-            path: path.to_path_buf(),
-            error,
-        })
-    });
-    if outcome.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    outcome
+    crate::graph::io::replace_atomically(path, |tmp| log_map(result, graph, tmp))
 }
 
 fn log_map(result: &MapResult, graph: Option<&GraphFile>, path: &Path) -> Result<(), ExportError> {
