@@ -476,3 +476,36 @@ fn joint_covariances_cover_every_stalk() {
     assert_eq!(m.nees_stalks, m.matched);
     assert!(m.nees_mean > 0.5 && m.nees_mean < 10.0, "{}", m.nees_mean);
 }
+
+/// With the odometry's scale as a variable, the joint solve estimates the
+/// simulated 1.5 % scale error (the odometry reads 1.015 × the true distance, so
+/// k0 ≈ 1/1.015 − 1) from the headland GNSS fixes and the planes.
+#[test]
+fn the_odometry_scale_variable_recovers_the_scale_error() {
+    let r = sim(
+        "conventional",
+        3,
+        20.0,
+        &["odometry.scale_random_walk_per_sqrt_m=0.0"],
+    );
+    let options = BuilderOptions {
+        odometry_scale_sigma: Some(0.03),
+        ..BuilderOptions::default()
+    };
+    let (file, _) = build_graph(&r.measurements, &options).unwrap();
+    let map = solve(&file, Config::Joint);
+    let k0 = map.scalars["k0"];
+    let expected = 1.0 / 1.015 - 1.0;
+    assert!(
+        (k0 - expected).abs() < 0.006,
+        "k0 = {k0}, expected ≈ {expected}"
+    );
+    let bad = BuilderOptions {
+        odometry_scale_sigma: Some(0.0),
+        ..BuilderOptions::default()
+    };
+    assert!(matches!(
+        build_graph(&r.measurements, &bad),
+        Err(BuildError::BadOptions(_))
+    ));
+}

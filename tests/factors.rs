@@ -175,3 +175,36 @@ fn factors_reject_variables_of_the_wrong_type_by_name() {
         "{err}"
     );
 }
+
+/// The odometry with a scale variable: its Jacobian (poses and scale) against
+/// central differences, and at k = 0 it is the plain between factor.
+#[test]
+fn scaled_odometry_jacobian_matches_numerical() {
+    use rowslam::graph::factors::{ScalarPriorFactor, ScaledBetweenSE3};
+    use rowslam::graph::Key;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let k = Key::new('k', 0);
+    for case in 0..100 {
+        let far = if case % 2 == 0 { 0.0 } else { 500.0 };
+        let a = random_se3(&mut rng, far);
+        let z = SE3::exp(&Vector6::new(0.05, -0.02, 0.1, 0.3, 0.02, -0.01));
+        let b = a.compose(&z).compose(&SE3::exp(&Vector6::new(
+            0.01, 0.02, -0.01, 0.05, -0.03, 0.02,
+        )));
+        let scale: f64 = rng.random_range(-0.05..0.05);
+        let f = ScaledBetweenSE3::new(X(0), X(1), k, z);
+        let values = [Value::SE3(a), Value::SE3(b), Value::Scalar(scale)];
+        let (err, r) = jacobian_error(&f, &values);
+        assert!(err < 1e-6 && r > 1e-6, "case {case}: error {err}");
+        let (plain, _) = analytic_jacobian(
+            &BetweenSE3::new(X(0), X(1), z),
+            &[Value::SE3(a), Value::SE3(b)],
+        );
+        let (scaled, _) =
+            analytic_jacobian(&f, &[Value::SE3(a), Value::SE3(b), Value::Scalar(0.0)]);
+        assert!((plain - scaled).amax() < 1e-12);
+    }
+    let prior = ScalarPriorFactor::new(k, 0.01);
+    let (err, _) = jacobian_error(&prior, &[Value::Scalar(0.03)]);
+    assert!(err < 1e-9);
+}

@@ -49,6 +49,10 @@ pub struct SimulateArgs {
     /// The convex estimator's total-variation weight (px per metre of step).
     #[arg(long, default_value_t = 50.0)]
     sfm_tv_weight: f64,
+    /// Make the odometry's scale error a variable `k0` with a zero-mean prior
+    /// of this 1-σ (e.g. 0.03 for 3 %).
+    #[arg(long, value_name = "SIGMA")]
+    odometry_scale: Option<f64>,
     /// Replace RUN if it exists.
     #[arg(long)]
     force: bool,
@@ -195,6 +199,7 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
     let options = BuilderOptions {
         segment_m: args.segment_m,
         refine_extrinsics: args.refine_extrinsics,
+        odometry_scale_sigma: args.odometry_scale,
         sfm_estimator: match args.sfm_estimator {
             SfmArg::Ransac => SfmEstimator::Ransac,
             SfmArg::L1 => convex(DataTerm::L1),

@@ -46,6 +46,9 @@ pub struct BuilderOptions {
     pub detection_kernel: Option<RobustKernel>,
     pub sfm_kernel: Option<RobustKernel>,
     pub sfm: SfmOptions,
+    /// With `Some(σ)`, the odometry's scale error is a variable `k0` (translation
+    /// × (1 + k0)) with a zero-mean prior of this 1-σ; `None` keeps it fixed at 0.
+    pub odometry_scale_sigma: Option<f64>,
     /// How each frame pair's d_p is estimated: the paper's RANSAC per pair, or
     /// the convex L1/Huber + total-variation fit of all pairs of a side at once.
     pub sfm_estimator: SfmEstimator,
@@ -55,6 +58,9 @@ pub struct BuilderOptions {
     /// 1-σ of that prior (ω rad, ρ m).
     pub extrinsic_sigmas: [f64; 6],
 }
+
+/// The odometry's scale error, when it is a variable.
+pub const ODOMETRY_SCALE: crate::graph::TypedKey<f64> = crate::graph::TypedKey::new('k', 0);
 
 /// The plane-distance estimator behind the `sfm_distance` records.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -82,6 +88,7 @@ impl Default for BuilderOptions {
             sfm_kernel: Some(RobustKernel::Huber(1.345)),
             sfm: SfmOptions::default(),
             sfm_estimator: SfmEstimator::Ransac,
+            odometry_scale_sigma: None,
             refine_extrinsics: false,
             extrinsic_sigmas: [0.01; 6],
         }
@@ -311,6 +318,13 @@ pub fn build_graph(
             options.segment_m
         )));
     }
+    if let Some(sigma) = options.odometry_scale_sigma {
+        if !(sigma > 0.0 && sigma.is_finite()) {
+            return Err(BuildError::BadOptions(format!(
+                "the odometry scale prior's 1-σ {sigma} must be finite and > 0"
+            )));
+        }
+    }
     let sides = m.sides.len();
     let mut cameras = vec![m.front.clone()];
     cameras.extend(m.sides.iter().cloned());
@@ -331,16 +345,31 @@ pub fn build_graph(
         m.first_pose.sigmas.to_vec(),
         None,
     );
+    let scale = ODOMETRY_SCALE.key();
     for o in &m.odometry {
+        let keys = match options.odometry_scale_sigma {
+            Some(_) => vec![x(o.from), x(o.to), scale],
+            None => vec![x(o.from), x(o.to)],
+        };
         file.add(
             FactorKind::Odometry,
-            &[x(o.from), x(o.to)],
+            &keys,
             Measurement::Between {
                 relative: o.relative,
             },
             o.sigmas.to_vec(),
             None,
         );
+    }
+    if let Some(sigma) = options.odometry_scale_sigma {
+        file.add(
+            FactorKind::OdometryScale,
+            &[scale],
+            Measurement::ScalarPrior { value: 0.0 },
+            vec![sigma],
+            None,
+        );
+        file.insert(scale, &Value::Scalar(0.0));
     }
     let chain = initializer::odometry_poses(&file)?;
     let poses: Vec<SE3> = (0..m.keyframe_stamps.len())

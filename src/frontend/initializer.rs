@@ -76,7 +76,7 @@ pub fn odometry_poses(file: &GraphFile) -> Result<BTreeMap<Key, SE3>, InitError>
                 poses.insert(keys[0], x);
             }
             Measurement::Between { relative }
-                if keys.len() == 2 && r.kind == FactorKind::Odometry.name() =>
+                if keys.len() >= 2 && r.kind == FactorKind::Odometry.name() =>
             {
                 let z = relative.to_se3().ok_or(InitError::NotFinite(keys[1]))?;
                 edges.entry(keys[0]).or_default().push((keys[1], z));

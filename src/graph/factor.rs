@@ -46,10 +46,12 @@ pub enum FactorKind {
     ExtrinsicPrior,
     /// A point's pixel in a bundle-adjustment camera.
     Reprojection,
+    /// A prior on the odometry's scale error, when it is a variable.
+    OdometryScale,
 }
 
 impl FactorKind {
-    pub const ALL: [FactorKind; 15] = [
+    pub const ALL: [FactorKind; 16] = [
         FactorKind::Odometry,
         FactorKind::LoopClosure,
         FactorKind::GroundPlane,
@@ -65,6 +67,7 @@ impl FactorKind {
         FactorKind::Gnss,
         FactorKind::ExtrinsicPrior,
         FactorKind::Reprojection,
+        FactorKind::OdometryScale,
     ];
 
     /// The name used on the command line and in files.
@@ -85,6 +88,7 @@ impl FactorKind {
             FactorKind::Gnss => "gnss",
             FactorKind::ExtrinsicPrior => "extrinsic_prior",
             FactorKind::Reprojection => "reprojection",
+            FactorKind::OdometryScale => "odometry_scale",
         }
     }
 

@@ -20,6 +20,8 @@ pub enum Value {
     Plane3(Plane3),
     /// A bundle-adjustment camera (pose, focal length, radial distortion).
     SnavelyCamera(SnavelyCamera),
+    /// A plain number (e.g. the odometry's scale error), additive.
+    Scalar(f64),
 }
 
 impl Value {
@@ -32,6 +34,7 @@ impl Value {
             Value::Unit3(_) => 2,
             Value::Plane3(_) => 3,
             Value::SnavelyCamera(_) => 9,
+            Value::Scalar(_) => 1,
         }
     }
 
@@ -43,6 +46,7 @@ impl Value {
             Value::Unit3(_) => "Unit3",
             Value::Plane3(_) => "Plane3",
             Value::SnavelyCamera(_) => "SnavelyCamera",
+            Value::Scalar(_) => "Scalar",
         }
     }
 
@@ -55,6 +59,7 @@ impl Value {
             Value::Unit3(u) => Value::Unit3(u.retract(&Vector2::from_column_slice(delta))),
             Value::Plane3(p) => Value::Plane3(p.retract(&Vector3::from_column_slice(delta))),
             Value::SnavelyCamera(c) => Value::SnavelyCamera(c.retract(delta)),
+            Value::Scalar(v) => Value::Scalar(v + delta[0]),
         }
     }
 
@@ -75,6 +80,7 @@ impl Value {
             (Value::SnavelyCamera(a), Value::SnavelyCamera(b)) => {
                 DVector::from_column_slice(&a.local(b))
             }
+            (Value::Scalar(a), Value::Scalar(b)) => DVector::from_element(1, b - a),
             _ => return None,
         })
     }
@@ -95,6 +101,7 @@ impl Value {
                     && p.anchor().iter().all(|v| v.is_finite())
             }
             Value::SnavelyCamera(c) => c.is_finite(),
+            Value::Scalar(v) => v.is_finite(),
         }
     }
 }
@@ -129,3 +136,4 @@ variable!(Point3, Point3);
 variable!(Unit3, Unit3);
 variable!(Plane3, Plane3);
 variable!(SnavelyCamera, SnavelyCamera);
+variable!(f64, Scalar);

@@ -139,6 +139,10 @@ pub struct MapResult {
     /// Cost ½Σρ per factor kind at the result (selected factors).
     pub cost_by_kind: BTreeMap<String, f64>,
     pub solve_seconds: f64,
+    /// Scalar variables by key, e.g. `k0`, the odometry's scale error when the
+    /// graph makes it a variable (translation × (1 + k0)).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub scalars: BTreeMap<String, f64>,
     /// Marginal covariances of poses, planes and mountings in their tangent
     /// spaces (poses: right perturbation (ω, ρ), rad and m; planes: the Plane3
     /// tangent (normal 2, distance 1)), row-major, by key; stalks carry theirs.
@@ -333,6 +337,7 @@ pub fn run(
         solve: None,
         cost_by_kind: BTreeMap::new(),
         solve_seconds: 0.0,
+        scalars: BTreeMap::new(),
         covariances: BTreeMap::new(),
         covariance_seconds: 0.0,
         covariance_error: None,
@@ -419,6 +424,9 @@ pub fn run(
                     ('x', _) => result.poses.extend(record(k, v)),
                     ('e', _) => result.extrinsics.extend(record(k, v)),
                     ('g' | 'p', _) => result.planes.extend(record(k, v)),
+                    (_, Value::Scalar(value)) => {
+                        result.scalars.insert(k.to_string(), *value);
+                    }
                     ('s', Value::Point3(s)) => {
                         let Some(track) = tracks.get(&k) else {
                             continue;

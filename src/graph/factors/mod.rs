@@ -8,6 +8,7 @@ pub mod plane_observations;
 pub mod plane_relations;
 pub mod prior;
 pub mod reprojection;
+pub mod scaled_odometry;
 pub mod stalk_detection;
 
 pub use between::{BetweenFactor, BetweenSE2, BetweenSE3};
@@ -17,4 +18,5 @@ pub use plane_observations::{CornLineFactor, GroundPlaneFactor, PlaneDistanceFac
 pub use plane_relations::{ParallelPlanesFactor, PerpendicularPlanesFactor, PointOnPlaneFactor};
 pub use prior::{PriorFactor, PriorSE2, PriorSE3};
 pub use reprojection::SnavelyReprojectionFactor;
+pub use scaled_odometry::{ScalarPriorFactor, ScaledBetweenSE3};
 pub use stalk_detection::{Pinhole, StalkDetectionFactor};

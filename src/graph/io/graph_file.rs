@@ -22,7 +22,7 @@ use crate::geo::GeoOrigin;
 use crate::graph::factors::{
     BetweenSE3, CornLineFactor, GnssFactor, GroundPlaneFactor, ParallelPlanesFactor,
     PerpendicularPlanesFactor, Pinhole, PlaneDistanceFactor, PointOnPlaneFactor, PriorSE3,
-    StalkDetectionFactor, WithExtrinsic,
+    ScalarPriorFactor, ScaledBetweenSE3, StalkDetectionFactor, WithExtrinsic,
 };
 use crate::graph::{
     Camera, Factor, FactorGraph, FactorKind, Key, NoiseModel, Plane3, RobustKernel, TypedKey,
@@ -88,6 +88,9 @@ pub enum ValueRecord {
         anchor: [f64; 3],
         anchor_distance: f64,
     },
+    Scalar {
+        value: f64,
+    },
 }
 
 impl ValueRecord {
@@ -102,6 +105,7 @@ impl ValueRecord {
                 anchor: (*p.anchor()).into(),
                 anchor_distance: p.anchor_distance(),
             },
+            Value::Scalar(v) => ValueRecord::Scalar { value: *v },
             Value::SE2(_) | Value::Unit3(_) | Value::SnavelyCamera(_) => return None,
         })
     }
@@ -123,6 +127,7 @@ impl ValueRecord {
                     *anchor_distance,
                 ))
             }
+            ValueRecord::Scalar { value } if value.is_finite() => Value::Scalar(*value),
             _ => return None,
         })
     }
@@ -172,8 +177,11 @@ impl FactorRecord {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum Measurement {
-    /// \[x_from, x_to\]: X_from⁻¹·X_to.
+    /// \[x_from, x_to\] or \[x_from, x_to, k\]: X_from⁻¹·X_to, its translation
+    /// scaled by (1 + k) when the odometry's scale error is a variable.
     Between { relative: PoseRecord },
+    /// \[k\]: a prior on a scalar variable.
+    ScalarPrior { value: f64 },
     /// \[x\]: the pose.
     PosePrior { pose: PoseRecord },
     /// \[x, g\]: the plane in camera coordinates.
@@ -425,12 +433,24 @@ impl GraphFile {
         };
         let factor: Box<dyn Factor> = match &record.measurement {
             Measurement::Between { relative } => {
-                want("xx")?;
-                Box::new(BetweenSE3::new(
-                    pose(keys[0]),
-                    pose(keys[1]),
-                    relative.to_se3().ok_or("bad relative pose")?,
-                ))
+                let z = relative.to_se3().ok_or("bad relative pose")?;
+                if keys.len() == 3 {
+                    want("xxk")?;
+                    Box::new(ScaledBetweenSE3::new(
+                        pose(keys[0]),
+                        pose(keys[1]),
+                        keys[2],
+                        z,
+                    ))
+                } else {
+                    want("xx")?;
+                    Box::new(BetweenSE3::new(pose(keys[0]), pose(keys[1]), z))
+                }
+            }
+            Measurement::ScalarPrior { value } => {
+                want("k")?;
+                finite(&[*value])?;
+                Box::new(ScalarPriorFactor::new(keys[0], *value))
             }
             Measurement::PosePrior { pose: p } => {
                 want("x").or_else(|_| want("e"))?;
