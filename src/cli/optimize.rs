@@ -14,11 +14,11 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::field::{config, read_graph, ConfigArg, SelectionArgs};
-use super::solver_args::LinearArg;
+use super::solver_args::{DampingArg, LinearArg};
 use crate::eval::{evaluate, Metrics};
 use crate::mapping::{run, MapResult};
 use crate::sim::Truth;
-use crate::solvers::{LinearSolverKind, SolverOptions};
+use crate::solvers::{Damping, LinearSolverKind, SolverOptions};
 
 #[derive(Args)]
 pub struct OptimizeArgs {
@@ -35,6 +35,9 @@ pub struct OptimizeArgs {
     /// LM's linear solver: schur eliminates the stalks first.
     #[arg(long, value_enum, default_value = "cholesky")]
     linear: LinearArg,
+    /// LM damping matrix: λ·I (levenberg) or λ·diag(JᵀJ) (marquardt, from λ₀ = 1e-4).
+    #[arg(long, value_enum, default_value = "levenberg")]
+    damping: DampingArg,
     /// Also compute marginal covariances (joint): every stalk's 3×3 in the
     /// result, poses and planes in `covariances`.
     #[arg(long)]
@@ -183,6 +186,14 @@ fn solve_one(
         linear_solver: match args.linear {
             LinearArg::Cholesky => LinearSolverKind::Cholesky,
             LinearArg::Schur => LinearSolverKind::Schur,
+        },
+        damping: match args.damping {
+            DampingArg::Levenberg => Damping::Levenberg,
+            DampingArg::Marquardt => Damping::Marquardt,
+        },
+        initial_lambda: match args.damping {
+            DampingArg::Levenberg => SolverOptions::default().initial_lambda,
+            DampingArg::Marquardt => 1e-4,
         },
         ..SolverOptions::default()
     };
