@@ -2,7 +2,8 @@
 """Opens rowslam's exports in their own tools and checks them against the result file:
 
 - the .rrd with the rerun-sdk of the crate's version: entities present, instance
-  counts (stalk cylinders and labels, covariance ellipsoids, keyframes, plane patches);
+  counts (stalk cylinders and labels, covariance ellipsoids, keyframes, plane patches,
+  one residual sample per factor of each kind);
 - the GeoJSON with the `geojson` package (valid RFC 7946), each stalk's WGS84
   coordinates turned back into local ENU by pymap3d within 1 mm of the result;
 - the CSV: one row per stalk, positions equal to the result's;
@@ -103,6 +104,13 @@ def main():
         grounds = sum(1 for p in result["planes"] if p["key"].startswith("g"))
         check(counts.get("/world/ground_planes:Mesh3D:vertex_positions") == 4 * grounds, "rrd: ground patches")
         check(counts.get("/residuals/cost_by_kind:BarChart:values", 0) >= 1, "rrd: no residual bars")
+        # One whitened-error sample per factor of each kind, on the keyframe timeline.
+        per_kind = {}
+        for f in graph["factors"]:
+            per_kind[f["kind"]] = per_kind.get(f["kind"], 0) + 1
+        for kind, n in per_kind.items():
+            got = rows.get("/residuals/%s:Scalars:scalars" % kind)
+            check(got == n, "rrd: %s residual samples of %s for %d factors" % (got, kind, n))
         summary["rrd_entities"] = len(entities)
 
     if a.geojson:

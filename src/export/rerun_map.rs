@@ -9,7 +9,8 @@
 //! - `world/stalks` cylinders labelled with their IDs, `world/stalks/covariance`
 //!   their 1-σ ellipsoids (when the result has covariances), `world/rejected` the
 //!   estimates left out as weed stems;
-//! - `residuals/cost_by_kind` the cost per factor kind as a bar chart, and
+//! - `residuals/<kind>` every factor's whitened error (σ) on the `keyframe`
+//!   timeline, `residuals/cost_by_kind` the cost per kind as a bar chart, and
 //!   `residuals/table` the same as text.
 
 use std::path::Path;
@@ -17,13 +18,13 @@ use std::path::Path;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rerun::{
     BarChart, Color, Cylinders3D, Ellipsoids3D, LineStrips3D, Mesh3D, Pinhole, Points3D,
-    Quaternion, RecordingStreamBuilder, TextDocument, Transform3D, ViewCoordinates,
+    Quaternion, RecordingStreamBuilder, Scalars, TextDocument, Transform3D, ViewCoordinates,
 };
 
 use super::files::trajectory;
 use super::ExportError;
-use crate::graph::io::GraphFile;
-use crate::graph::{Plane3, Value, SE3};
+use crate::graph::io::{GraphFile, GraphSelection};
+use crate::graph::{FactorKind, Plane3, RobustKernel, Value, SE3};
 use crate::mapping::MapResult;
 
 /// Drawn height of a stalk (m): the map holds ground points, not heights.
@@ -271,6 +272,9 @@ fn log_map(result: &MapResult, graph: Option<&GraphFile>, path: &Path) -> Result
         .map_err(rerun_error)?;
     }
 
+    if let Some(g) = graph {
+        log_residuals(&rec, result, g)?;
+    }
     // Residuals per factor kind.
     if !result.cost_by_kind.is_empty() {
         let costs: Vec<f64> = result.cost_by_kind.values().copied().collect();
@@ -286,4 +290,78 @@ fn log_map(result: &MapResult, graph: Option<&GraphFile>, path: &Path) -> Result
     rec.flush_blocking().map_err(rerun_error)?;
     drop(rec);
     Ok(())
+}
+
+/// Every factor's whitened error ‖R·r‖ (in standard deviations, before its
+/// kernel) at the result, as `residuals/<kind>` on the `keyframe` timeline at the
+/// factor's first keyframe: where along the row each kind disagrees.
+fn log_residuals(
+    rec: &rerun::RecordingStream,
+    result: &MapResult,
+    file: &GraphFile,
+) -> Result<(), ExportError> {
+    let selection = result_selection(result);
+    let graph = file
+        .to_graph(&selection)
+        .map_err(|e| ExportError::Missing(format!("the result's graph: {e}")))?;
+    let mut values = result.pose_values();
+    for source in [result.plane_values(), result.extrinsic_values()] {
+        for (k, v) in source.iter() {
+            values.insert_value(k, *v);
+        }
+    }
+    for s in result.stalks.iter().chain(&result.rejected) {
+        if let Some(k) = crate::graph::Key::parse(&s.key) {
+            values.insert_value(k, Value::Point3(Vector3::from(s.ground_point)));
+        }
+    }
+    for (k, v) in &result.scalars {
+        if let Some(k) = crate::graph::Key::parse(k) {
+            values.insert_value(k, Value::Scalar(*v));
+        }
+    }
+    let mut rows: Vec<(u64, &'static str, f64)> = Vec::new();
+    for entry in graph.entries() {
+        // Factors on variables the result does not hold (a stalk left out) are skipped.
+        let Ok(error) = entry.whitened_error(&values) else {
+            continue;
+        };
+        let frame = entry
+            .factor
+            .keys()
+            .iter()
+            .find(|k| k.letter() == 'x')
+            .map_or(0, |k| k.index());
+        rows.push((frame, entry.kind.name(), error));
+    }
+    rows.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.cmp(b.1)));
+    for (frame, kind, error) in rows {
+        rec.set_time_sequence("keyframe", frame as i64);
+        rec.log(format!("residuals/{kind}"), &Scalars::single(error))
+            .map_err(rerun_error)?;
+    }
+    rec.reset_time();
+    Ok(())
+}
+
+/// The factor selection a result was solved with.
+fn result_selection(result: &MapResult) -> GraphSelection {
+    let disabled = result
+        .disabled
+        .iter()
+        .filter_map(|n| FactorKind::from_name(n))
+        .collect();
+    let kernels = result
+        .kernels
+        .iter()
+        .filter_map(|spec| {
+            let (kind, k) = spec.split_once('=')?;
+            let kind = FactorKind::from_name(kind)?;
+            match k {
+                "none" => Some((kind, None)),
+                k => RobustKernel::parse(k).ok().map(|k| (kind, Some(k))),
+            }
+        })
+        .collect();
+    GraphSelection { disabled, kernels }
 }

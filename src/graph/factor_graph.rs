@@ -54,13 +54,21 @@ impl FactorEntry {
             .collect()
     }
 
-    /// ρ(‖R·r‖) at `values`.
-    pub fn cost(&self, values: &Values) -> Result<f64, FactorError> {
+    /// ‖R·r‖ at `values`: the residual in standard deviations, before the kernel.
+    pub fn whitened_error(&self, values: &Values) -> Result<f64, FactorError> {
         let vals = self.values(values)?;
         let mut r = DVector::zeros(self.factor.residual_dim());
         self.factor.evaluate(&vals, &mut r, None)?;
         self.noise.whiten_in_place(&mut r);
-        Ok(robust::loss(self.kernel.as_ref(), r.norm()))
+        Ok(r.norm())
+    }
+
+    /// ρ(‖R·r‖) at `values`.
+    pub fn cost(&self, values: &Values) -> Result<f64, FactorError> {
+        Ok(robust::loss(
+            self.kernel.as_ref(),
+            self.whitened_error(values)?,
+        ))
     }
 
     /// Whitened and robust-weighted residual and Jacobian, into reusable buffers.
