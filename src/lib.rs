@@ -19,6 +19,7 @@
 //! assert!((solution.values.get(x2(1)).unwrap().translation.x - 1.0).abs() < 1e-6);
 //! ```
 
+pub mod bag;
 pub mod eval;
 pub mod export;
 pub mod frontend;

@@ -1,6 +1,7 @@
 //! The command line: thin wrappers that read files, call the library and print
 //! tables or one JSON object per command (`--json`).
 
+mod bag;
 mod bal;
 mod export;
 mod field;
@@ -32,6 +33,11 @@ enum Command {
     },
     /// Write a result's map to rerun, CSV, GeoJSON and/or TUM.
     Export(export::ExportArgs),
+    /// ROS 2 bags (MCAP, rosbag2 folders).
+    Bag {
+        #[command(subcommand)]
+        command: bag::BagCommand,
+    },
     /// Bundle adjustment of BAL problems.
     Bal {
         #[command(subcommand)]
@@ -53,6 +59,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::G2o { command } => g2o::run(command),
         Command::Bal { command } => bal::run(command),
+        Command::Bag { command } => bag::run(command),
         Command::Export(args) => export::export_command(args),
         Command::Simulate(args) => field::simulate_command(args),
         Command::Optimize(args) => optimize::optimize_command(args),
