@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Creates .venv with the Python tools the tests and benchmarks use: GTSAM 4.3 (the
 # peer), and the tools the exports must open in (rerun-sdk of the crate's version,
-# evo, geojson, pymap3d). Idempotent: a venv that has them costs a second.
+# evo, geojson, pymap3d), and mcap + mcap-ros2-support (an independent CDR writer
+# for the bag reader's test). Idempotent: a venv that has them costs a second.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ ! -x .venv/bin/python ]; then
@@ -12,4 +13,7 @@ if ! .venv/bin/python -c "import gtsam, numpy; assert gtsam.__version__ == '4.3.
 fi
 if ! .venv/bin/python -c "import rerun, evo, geojson, pymap3d; assert rerun.__version__ == '0.36.3'" 2>/dev/null; then
     .venv/bin/pip install --quiet rerun-sdk==0.36.3 evo==1.38.1 geojson==3.3.0 pymap3d==3.2.0
+fi
+if ! .venv/bin/python -c "import mcap, mcap_ros2" 2>/dev/null; then
+    .venv/bin/pip install --quiet mcap==1.6.0 mcap-ros2-support==0.6.0
 fi

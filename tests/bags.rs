@@ -164,3 +164,131 @@ fn bad_bags_are_named_errors() {
         "{err}"
     );
 }
+
+/// The sensor messages of a field run, written by the Python mcap-ros2-support
+/// writer (scripts/write_test_bag.py, an independent CDR encoder) and decoded here
+/// field by field; skipped without that Python (scripts/setup_python.sh).
+#[test]
+fn sensor_messages_written_by_python_decode_to_their_values() {
+    let python = std::env::var_os("ROWSLAM_TOOLS_PYTHON")
+        .map(PathBuf::from)
+        .or_else(|| {
+            Some(Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"))
+                .filter(|p| p.exists())
+        });
+    let Some(python) = python else {
+        eprintln!("no Python with mcap-ros2-support: skipped");
+        return;
+    };
+    let out = std::env::temp_dir().join(format!("rowslam-sensors-{}.mcap", std::process::id()));
+    let run = std::process::Command::new(python)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/write_test_bag.py"))
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let truth: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let bag = Bag::open(&out).unwrap();
+    assert_eq!(bag.messages.len(), 5);
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    let fs = |v: &serde_json::Value| v.as_array().unwrap().iter().map(f).collect::<Vec<f64>>();
+    for m in &bag.messages {
+        let want = &truth[m.topic.as_str()]["msg"];
+        assert_eq!(truth[m.topic.as_str()]["type"], m.type_name.as_str());
+        let decoded = bag.decode(m).unwrap().unwrap();
+        let header = |h: &rowslam::bag::cdr::Header| {
+            assert_eq!(
+                h.stamp.sec as i64,
+                want["header"]["stamp"]["sec"].as_i64().unwrap()
+            );
+            assert_eq!(
+                h.stamp.nanosec as u64,
+                want["header"]["stamp"]["nanosec"].as_u64().unwrap()
+            );
+            assert_eq!(h.frame_id, want["header"]["frame_id"].as_str().unwrap());
+        };
+        match decoded {
+            Decoded::Imu(imu) => {
+                header(&imu.header);
+                let o = &want["orientation"];
+                assert_eq!(
+                    imu.orientation,
+                    [f(&o["x"]), f(&o["y"]), f(&o["z"]), f(&o["w"])]
+                );
+                assert_eq!(
+                    imu.orientation_covariance.to_vec(),
+                    fs(&want["orientation_covariance"])
+                );
+                assert_eq!(imu.angular_velocity[2], f(&want["angular_velocity"]["z"]));
+                assert_eq!(
+                    imu.linear_acceleration[2],
+                    f(&want["linear_acceleration"]["z"])
+                );
+                assert_eq!(
+                    imu.linear_acceleration_covariance.to_vec(),
+                    fs(&want["linear_acceleration_covariance"])
+                );
+            }
+            Decoded::NavSatFix(fix) => {
+                header(&fix.header);
+                assert_eq!(
+                    fix.status as i64,
+                    want["status"]["status"].as_i64().unwrap()
+                );
+                assert_eq!(
+                    fix.service as u64,
+                    want["status"]["service"].as_u64().unwrap()
+                );
+                assert_eq!(
+                    [fix.latitude, fix.longitude, fix.altitude],
+                    [
+                        f(&want["latitude"]),
+                        f(&want["longitude"]),
+                        f(&want["altitude"])
+                    ]
+                );
+                assert_eq!(
+                    fix.position_covariance.to_vec(),
+                    fs(&want["position_covariance"])
+                );
+                assert_eq!(
+                    fix.position_covariance_type as u64,
+                    want["position_covariance_type"].as_u64().unwrap()
+                );
+            }
+            Decoded::CameraInfo(info) => {
+                header(&info.header);
+                assert_eq!((info.height, info.width), (480, 640));
+                assert_eq!(info.distortion_model, "plumb_bob");
+                assert_eq!(info.d, fs(&want["d"]));
+                assert_eq!(info.k.to_vec(), fs(&want["k"]));
+                assert_eq!(info.p.to_vec(), fs(&want["p"]));
+                assert_eq!(info.roi, [1, 2, 3, 4]);
+                assert!(info.do_rectify);
+            }
+            Decoded::Image(image) => {
+                header(&image.header);
+                let data: Vec<u8> = want["data"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_u64().unwrap() as u8)
+                    .collect();
+                assert_eq!(image.data, data);
+                if m.type_name.ends_with("CompressedImage") {
+                    assert_eq!(image.format, "jpeg");
+                } else {
+                    assert_eq!((image.height, image.width, image.step), (2, 3, 6));
+                    assert_eq!(image.encoding, "16UC1");
+                    assert!(!image.is_bigendian);
+                }
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+    let _ = std::fs::remove_file(&out);
+}

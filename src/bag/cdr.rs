@@ -87,6 +87,15 @@ impl<'a> CdrReader<'a> {
     pub fn u8(&mut self) -> Result<u8, CdrError> {
         Ok(self.take(1, "a u8")?[0])
     }
+    pub fn i8(&mut self) -> Result<i8, CdrError> {
+        Ok(self.take(1, "an i8")?[0] as i8)
+    }
+    pub fn bool(&mut self) -> Result<bool, CdrError> {
+        Ok(self.take(1, "a bool")?[0] != 0)
+    }
+    pub fn u16(&mut self) -> Result<u16, CdrError> {
+        Ok(u16::from_le_bytes(self.array::<2>("a u16")?))
+    }
     pub fn u32(&mut self) -> Result<u32, CdrError> {
         Ok(u32::from_le_bytes(self.array::<4>("a u32")?))
     }
@@ -281,6 +290,161 @@ pub fn decode_pose_with_covariance(data: &[u8]) -> Result<PoseWithCovarianceStam
     })
 }
 
+/// sensor_msgs/Imu.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Imu {
+    pub header: Header,
+    /// x, y, z, w.
+    pub orientation: [f64; 4],
+    pub orientation_covariance: [f64; 9],
+    pub angular_velocity: [f64; 3],
+    pub angular_velocity_covariance: [f64; 9],
+    pub linear_acceleration: [f64; 3],
+    pub linear_acceleration_covariance: [f64; 9],
+}
+
+/// sensor_msgs/NavSatFix.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NavSatFix {
+    pub header: Header,
+    /// NavSatStatus: status (−1 no fix … 2 GBAS fix) and service bits.
+    pub status: i8,
+    pub service: u16,
+    pub latitude: f64,
+    pub longitude: f64,
+    pub altitude: f64,
+    pub position_covariance: [f64; 9],
+    pub position_covariance_type: u8,
+}
+
+/// sensor_msgs/CameraInfo.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CameraInfo {
+    pub header: Header,
+    pub height: u32,
+    pub width: u32,
+    pub distortion_model: String,
+    pub d: Vec<f64>,
+    pub k: [f64; 9],
+    pub r: [f64; 9],
+    pub p: [f64; 12],
+    pub binning_x: u32,
+    pub binning_y: u32,
+    /// x_offset, y_offset, height, width.
+    pub roi: [u32; 4],
+    pub do_rectify: bool,
+}
+
+/// sensor_msgs/Image, or sensor_msgs/CompressedImage (then `format` is set and
+/// the size fields are 0).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    pub header: Header,
+    pub height: u32,
+    pub width: u32,
+    pub encoding: String,
+    pub is_bigendian: bool,
+    pub step: u32,
+    pub format: String,
+    pub data: Vec<u8>,
+}
+
+fn bytes(r: &mut CdrReader) -> Result<Vec<u8>, CdrError> {
+    let n = r.u32()? as usize;
+    Ok(r.take_bytes(n, "uint8[] data")?.to_vec())
+}
+
+pub fn decode_imu(data: &[u8]) -> Result<Imu, CdrError> {
+    let mut r = CdrReader::new(data)?;
+    let imu = Imu {
+        header: header(&mut r)?,
+        orientation: r.f64s::<4>()?,
+        orientation_covariance: r.f64s::<9>()?,
+        angular_velocity: r.f64s::<3>()?,
+        angular_velocity_covariance: r.f64s::<9>()?,
+        linear_acceleration: r.f64s::<3>()?,
+        linear_acceleration_covariance: r.f64s::<9>()?,
+    };
+    r.finish()?;
+    Ok(imu)
+}
+
+pub fn decode_nav_sat_fix(data: &[u8]) -> Result<NavSatFix, CdrError> {
+    let mut r = CdrReader::new(data)?;
+    let fix = NavSatFix {
+        header: header(&mut r)?,
+        status: r.i8()?,
+        service: r.u16()?,
+        latitude: r.f64()?,
+        longitude: r.f64()?,
+        altitude: r.f64()?,
+        position_covariance: r.f64s::<9>()?,
+        position_covariance_type: r.u8()?,
+    };
+    r.finish()?;
+    Ok(fix)
+}
+
+pub fn decode_camera_info(data: &[u8]) -> Result<CameraInfo, CdrError> {
+    let mut r = CdrReader::new(data)?;
+    let header = header(&mut r)?;
+    let (height, width) = (r.u32()?, r.u32()?);
+    let distortion_model = r.string()?;
+    let n = r.u32()? as usize;
+    let mut d = Vec::with_capacity(n.min(64));
+    for _ in 0..n {
+        d.push(r.f64()?);
+    }
+    let info = CameraInfo {
+        header,
+        height,
+        width,
+        distortion_model,
+        d,
+        k: r.f64s::<9>()?,
+        r: r.f64s::<9>()?,
+        p: r.f64s::<12>()?,
+        binning_x: r.u32()?,
+        binning_y: r.u32()?,
+        roi: [r.u32()?, r.u32()?, r.u32()?, r.u32()?],
+        do_rectify: r.bool()?,
+    };
+    r.finish()?;
+    Ok(info)
+}
+
+pub fn decode_image(data: &[u8]) -> Result<Image, CdrError> {
+    let mut r = CdrReader::new(data)?;
+    let image = Image {
+        header: header(&mut r)?,
+        height: r.u32()?,
+        width: r.u32()?,
+        encoding: r.string()?,
+        is_bigendian: r.u8()? != 0,
+        step: r.u32()?,
+        format: String::new(),
+        data: bytes(&mut r)?,
+    };
+    r.finish()?;
+    Ok(image)
+}
+
+pub fn decode_compressed_image(data: &[u8]) -> Result<Image, CdrError> {
+    let mut r = CdrReader::new(data)?;
+    let image = Image {
+        header: header(&mut r)?,
+        height: 0,
+        width: 0,
+        encoding: String::new(),
+        is_bigendian: false,
+        step: 0,
+        format: r.string()?,
+        data: bytes(&mut r)?,
+    };
+    r.finish()?;
+    Ok(image)
+}
+
 /// A decoded message of one of the known types.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Decoded {
@@ -288,6 +452,10 @@ pub enum Decoded {
     Odometry(Box<Odometry>),
     Tf(Vec<TransformStamped>),
     PoseWithCovariance(Box<PoseWithCovarianceStamped>),
+    Imu(Box<Imu>),
+    NavSatFix(Box<NavSatFix>),
+    CameraInfo(Box<CameraInfo>),
+    Image(Box<Image>),
 }
 
 /// Decodes `data` if `type_name` (ROS 2 `pkg/msg/Type`) is known; `None` if not.
@@ -298,6 +466,17 @@ pub fn decode(type_name: &str, data: &[u8]) -> Option<Result<Decoded, CdrError>>
         "tf2_msgs/msg/TFMessage" => decode_tf(data).map(Decoded::Tf),
         "geometry_msgs/msg/PoseWithCovarianceStamped" => {
             decode_pose_with_covariance(data).map(|p| Decoded::PoseWithCovariance(Box::new(p)))
+        }
+        "sensor_msgs/msg/Imu" => decode_imu(data).map(|m| Decoded::Imu(Box::new(m))),
+        "sensor_msgs/msg/NavSatFix" => {
+            decode_nav_sat_fix(data).map(|m| Decoded::NavSatFix(Box::new(m)))
+        }
+        "sensor_msgs/msg/CameraInfo" => {
+            decode_camera_info(data).map(|m| Decoded::CameraInfo(Box::new(m)))
+        }
+        "sensor_msgs/msg/Image" => decode_image(data).map(|m| Decoded::Image(Box::new(m))),
+        "sensor_msgs/msg/CompressedImage" => {
+            decode_compressed_image(data).map(|m| Decoded::Image(Box::new(m)))
         }
         _ => return None,
     })
