@@ -31,6 +31,19 @@ SCHEMAS = {
         "MSG: sensor_msgs/RegionOfInterest\nuint32 x_offset\nuint32 y_offset\nuint32 height\nuint32 width\nbool do_rectify"]),
     "sensor_msgs/msg/CompressedImage": SEP.join([
         "std_msgs/Header header\nstring format\nuint8[] data", HEADER, TIME]),
+    "vision_msgs/msg/Detection2DArray": SEP.join([
+        "std_msgs/Header header\nvision_msgs/Detection2D[] detections", HEADER, TIME,
+        "MSG: vision_msgs/Detection2D\nstd_msgs/Header header\nvision_msgs/ObjectHypothesisWithPose[] results\n"
+        "vision_msgs/BoundingBox2D bbox\nstring id",
+        "MSG: vision_msgs/ObjectHypothesisWithPose\nvision_msgs/ObjectHypothesis hypothesis\n"
+        "geometry_msgs/PoseWithCovariance pose",
+        "MSG: vision_msgs/ObjectHypothesis\nstring class_id\nfloat64 score",
+        "MSG: geometry_msgs/PoseWithCovariance\ngeometry_msgs/Pose pose\nfloat64[36] covariance",
+        "MSG: geometry_msgs/Pose\ngeometry_msgs/Point position\ngeometry_msgs/Quaternion orientation",
+        "MSG: geometry_msgs/Point\nfloat64 x\nfloat64 y\nfloat64 z", QUAT,
+        "MSG: vision_msgs/BoundingBox2D\nvision_msgs/Pose2D center\nfloat64 size_x\nfloat64 size_y",
+        "MSG: vision_msgs/Pose2D\nvision_msgs/Point2D position\nfloat64 theta",
+        "MSG: vision_msgs/Point2D\nfloat64 x\nfloat64 y"]),
     "sensor_msgs/msg/Image": SEP.join([
         "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\n"
         "uint32 step\nuint8[] data", HEADER, TIME]),
@@ -61,6 +74,19 @@ def main():
             "roi": {"x_offset": 1, "y_offset": 2, "height": 3, "width": 4, "do_rectify": True}}),
         "/side/color/image_raw/compressed": ("sensor_msgs/msg/CompressedImage", {
             "header": header(13, "side_color_optical"), "format": "jpeg", "data": list(range(7))}),
+        "/side/detections": ("vision_msgs/msg/Detection2DArray", {
+            "header": header(15, "side_color_optical"),
+            "detections": [
+                {"header": header(15, "side_color_optical"),
+                 "results": [{"hypothesis": {"class_id": "stalk", "score": 0.87},
+                              "pose": {"pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0},
+                                                "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+                                       "covariance": [0.0] * 36}}],
+                 "bbox": {"center": {"position": {"x": 312.5, "y": 240.25}, "theta": 0.0}, "size_x": 14.0, "size_y": 180.5},
+                 "id": "track-17"},
+                {"header": header(15, "side_color_optical"), "results": [],
+                 "bbox": {"center": {"position": {"x": 100.0, "y": 200.0}, "theta": 0.1}, "size_x": 9.0, "size_y": 90.0},
+                 "id": ""}]}),
         "/side/aligned_depth_to_color/image_raw": ("sensor_msgs/msg/Image", {
             "header": header(14, "side_color_optical"), "height": 2, "width": 3, "encoding": "16UC1",
             "is_bigendian": 0, "step": 6, "data": list(range(12))}),

@@ -193,7 +193,7 @@ fn sensor_messages_written_by_python_decode_to_their_values() {
     );
     let truth: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
     let bag = Bag::open(&out).unwrap();
-    assert_eq!(bag.messages.len(), 5);
+    assert_eq!(bag.messages.len(), 6);
     let f = |v: &serde_json::Value| v.as_f64().unwrap();
     let fs = |v: &serde_json::Value| v.as_array().unwrap().iter().map(f).collect::<Vec<f64>>();
     for m in &bag.messages {
@@ -285,6 +285,31 @@ fn sensor_messages_written_by_python_decode_to_their_values() {
                     assert_eq!((image.height, image.width, image.step), (2, 3, 6));
                     assert_eq!(image.encoding, "16UC1");
                     assert!(!image.is_bigendian);
+                }
+            }
+            Decoded::Detections(d) => {
+                let (h, list) = *d;
+                header(&h);
+                let want_list = want["detections"].as_array().unwrap();
+                assert_eq!(list.len(), want_list.len());
+                for (got, w) in list.iter().zip(want_list) {
+                    let c = &w["bbox"]["center"];
+                    assert_eq!(
+                        got.center,
+                        [
+                            f(&c["position"]["x"]),
+                            f(&c["position"]["y"]),
+                            f(&c["theta"])
+                        ]
+                    );
+                    assert_eq!(got.size, [f(&w["bbox"]["size_x"]), f(&w["bbox"]["size_y"])]);
+                    assert_eq!(got.id, w["id"].as_str().unwrap());
+                    assert_eq!(got.results.len(), w["results"].as_array().unwrap().len());
+                    for (r, wr) in got.results.iter().zip(w["results"].as_array().unwrap()) {
+                        assert_eq!(r.class_id, wr["hypothesis"]["class_id"].as_str().unwrap());
+                        assert_eq!(r.score, f(&wr["hypothesis"]["score"]));
+                        assert_eq!(r.pose.orientation[3], 1.0);
+                    }
                 }
             }
             other => panic!("unexpected {other:?}"),

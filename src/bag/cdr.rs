@@ -445,6 +445,56 @@ pub fn decode_compressed_image(data: &[u8]) -> Result<Image, CdrError> {
     Ok(image)
 }
 
+/// vision_msgs/ObjectHypothesisWithPose (vision_msgs 4.x, ROS 2 Humble).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Hypothesis {
+    pub class_id: String,
+    pub score: f64,
+    pub pose: Pose,
+    pub covariance: [f64; 36],
+}
+
+/// vision_msgs/Detection2D: hypotheses, the box (centre x, y, θ and size, px)
+/// and the tracking id.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Detection2D {
+    pub header: Header,
+    pub results: Vec<Hypothesis>,
+    pub center: [f64; 3],
+    pub size: [f64; 2],
+    pub id: String,
+}
+
+/// vision_msgs/Detection2DArray.
+pub fn decode_detections(data: &[u8]) -> Result<(Header, Vec<Detection2D>), CdrError> {
+    let mut r = CdrReader::new(data)?;
+    let h = header(&mut r)?;
+    let n = r.u32()? as usize;
+    let mut detections = Vec::with_capacity(n.min(4096));
+    for _ in 0..n {
+        let dh = header(&mut r)?;
+        let m = r.u32()? as usize;
+        let mut results = Vec::with_capacity(m.min(64));
+        for _ in 0..m {
+            results.push(Hypothesis {
+                class_id: r.string()?,
+                score: r.f64()?,
+                pose: pose(&mut r)?,
+                covariance: r.f64s::<36>()?,
+            });
+        }
+        detections.push(Detection2D {
+            header: dh,
+            results,
+            center: r.f64s::<3>()?,
+            size: r.f64s::<2>()?,
+            id: r.string()?,
+        });
+    }
+    r.finish()?;
+    Ok((h, detections))
+}
+
 /// A decoded message of one of the known types.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Decoded {
@@ -456,6 +506,7 @@ pub enum Decoded {
     NavSatFix(Box<NavSatFix>),
     CameraInfo(Box<CameraInfo>),
     Image(Box<Image>),
+    Detections(Box<(Header, Vec<Detection2D>)>),
 }
 
 /// Decodes `data` if `type_name` (ROS 2 `pkg/msg/Type`) is known; `None` if not.
@@ -475,6 +526,9 @@ pub fn decode(type_name: &str, data: &[u8]) -> Option<Result<Decoded, CdrError>>
             decode_camera_info(data).map(|m| Decoded::CameraInfo(Box::new(m)))
         }
         "sensor_msgs/msg/Image" => decode_image(data).map(|m| Decoded::Image(Box::new(m))),
+        "vision_msgs/msg/Detection2DArray" => {
+            decode_detections(data).map(|d| Decoded::Detections(Box::new(d)))
+        }
         "sensor_msgs/msg/CompressedImage" => {
             decode_compressed_image(data).map(|m| Decoded::Image(Box::new(m)))
         }
