@@ -242,3 +242,57 @@ fn real_bal_problem_reaches_the_ceres_cost() {
     let cost = again.graph().cost(&again.values()).unwrap();
     assert!((cost - solution.report.final_cost).abs() < 1e-6 * cost);
 }
+
+/// A step cap on the points: no step moves a point farther than the cap, and the
+/// solve still reaches the uncapped optimum (in more iterations).
+#[test]
+fn capped_point_steps_reach_the_same_optimum() {
+    let text = synthetic_bal(5, 6, 120, 0.5);
+    let problem = BalProblem::parse(Path::new("synthetic.txt"), &text).unwrap();
+    let (graph, initial) = (problem.graph(), problem.values());
+    let free = optimize(
+        &graph,
+        &initial,
+        &BTreeSet::new(),
+        &marquardt(LinearSolverKind::Schur),
+    )
+    .unwrap();
+    let capped_options = SolverOptions {
+        max_point_step: Some(0.005),
+        ..marquardt(LinearSolverKind::Schur)
+    };
+    let capped = optimize(&graph, &initial, &BTreeSet::new(), &capped_options).unwrap();
+    let (a, b) = (free.report.final_cost, capped.report.final_cost);
+    assert!((a - b).abs() <= 1e-4 * a, "free {a}, capped {b}");
+    assert!(capped.report.iterations > free.report.iterations);
+    // The first accepted step moved no point more than the cap.
+    let first = optimize(
+        &graph,
+        &initial,
+        &BTreeSet::new(),
+        &SolverOptions {
+            max_iterations: 1,
+            ..capped_options
+        },
+    )
+    .unwrap();
+    for j in 0..problem.points.len() {
+        let k = point_key(j).key();
+        let (Some(Value::Point3(p)), Some(Value::Point3(q))) =
+            (initial.value(k), first.values.value(k))
+        else {
+            panic!()
+        };
+        assert!(
+            (p - q).norm() <= 0.005 + 1e-12,
+            "point {j} moved {}",
+            (p - q).norm()
+        );
+    }
+    assert!(SolverOptions {
+        max_point_step: Some(0.0),
+        ..Default::default()
+    }
+    .validate()
+    .is_err());
+}

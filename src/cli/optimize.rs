@@ -38,6 +38,9 @@ pub struct OptimizeArgs {
     /// LM damping matrix: λ·I (levenberg) or λ·diag(JᵀJ) (marquardt, from λ₀ = 1e-4).
     #[arg(long, value_enum, default_value = "levenberg")]
     damping: DampingArg,
+    /// Shorten any LM step that would move a stalk farther than this (m).
+    #[arg(long, value_name = "M")]
+    max_stalk_step: Option<f64>,
     /// Also compute marginal covariances (joint): every stalk's 3×3 in the
     /// result, poses and planes in `covariances`.
     #[arg(long)]
@@ -187,6 +190,7 @@ fn solve_one(
             LinearArg::Cholesky => LinearSolverKind::Cholesky,
             LinearArg::Schur => LinearSolverKind::Schur,
         },
+        max_point_step: args.max_stalk_step,
         damping: match args.damping {
             DampingArg::Levenberg => Damping::Levenberg,
             DampingArg::Marquardt => Damping::Marquardt,

@@ -204,13 +204,39 @@ pub fn optimize(
             } else {
                 0.0
             };
-            let predicted: f64 = 0.5
+            let mut predicted: f64 = 0.5
                 * delta
                     .iter()
                     .zip(&ne.gradient)
                     .zip(&scaling)
                     .map(|((d, g), s)| d * (damping * s * d - g))
                     .sum::<f64>();
+            // Optionally no point moves farther than `max_point_step` in one step:
+            // the whole step is shortened by α, and the model's decrease with it,
+            // m(0) − m(αδ) = −α·gᵀδ·(1 − α/2) + ½α²·λ·δᵀDδ (H·δ = −g − λ·D·δ).
+            if let Some(limit) = options.max_point_step {
+                let (offsets, dims) = (ne.pattern.offsets(), ne.pattern.dims());
+                let longest = landmark
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, is_point)| **is_point)
+                    .map(|(b, _)| {
+                        delta[offsets[b]..offsets[b] + dims[b]]
+                            .iter()
+                            .map(|v| v * v)
+                            .sum::<f64>()
+                            .sqrt()
+                    })
+                    .fold(0.0f64, f64::max);
+                if longest > limit {
+                    let alpha = limit / longest;
+                    let g_d: f64 = delta.iter().zip(&ne.gradient).map(|(d, g)| d * g).sum();
+                    let d_d: f64 = delta.iter().zip(&scaling).map(|(d, s)| d * s * d).sum();
+                    predicted =
+                        -alpha * g_d * (1.0 - alpha / 2.0) + 0.5 * alpha * alpha * damping * d_d;
+                    delta.iter_mut().for_each(|d| *d *= alpha);
+                }
+            }
 
             // Linearize at the candidate straight away: most steps are taken, and a
             // taken step then needs no second pass. The current system is kept aside

@@ -86,6 +86,8 @@ pub struct SolverOptions {
     pub threads: usize,
     /// Plain sparse Cholesky, or landmarks eliminated first.
     pub linear_solver: LinearSolverKind,
+    /// LM: shorten a step so that no Point3 variable moves farther than this (m).
+    pub max_point_step: Option<f64>,
 }
 
 impl Default for SolverOptions {
@@ -102,6 +104,7 @@ impl Default for SolverOptions {
             max_lambda: 1e12,
             threads: 1,
             linear_solver: LinearSolverKind::Cholesky,
+            max_point_step: None,
         }
     }
 }
@@ -131,6 +134,11 @@ impl SolverOptions {
         if let LambdaSchedule::Fixed(f) = self.lambda_schedule {
             if !(f.is_finite() && f > 1.0) {
                 return Err(format!("the fixed λ factor must be > 1, got {f}"));
+            }
+        }
+        if let Some(m) = self.max_point_step {
+            if !(m.is_finite() && m > 0.0) {
+                return Err(format!("max_point_step must be finite and > 0, got {m}"));
             }
         }
         if self.threads == 0 {
