@@ -41,6 +41,9 @@ pub struct OptimizeArgs {
     /// Shorten any LM step that would move a stalk farther than this (m).
     #[arg(long, value_name = "M")]
     max_stalk_step: Option<f64>,
+    /// Stop when a step lowers the cost by less than this fraction.
+    #[arg(long, default_value_t = 1e-6)]
+    relative_tolerance: f64,
     /// Also compute marginal covariances (joint): every stalk's 3×3 in the
     /// result, poses and planes in `covariances`.
     #[arg(long)]
@@ -191,6 +194,7 @@ fn solve_one(
             LinearArg::Schur => LinearSolverKind::Schur,
         },
         max_point_step: args.max_stalk_step,
+        relative_tolerance: args.relative_tolerance,
         damping: match args.damping {
             DampingArg::Levenberg => Damping::Levenberg,
             DampingArg::Marquardt => Damping::Marquardt,
