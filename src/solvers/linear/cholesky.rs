@@ -10,7 +10,7 @@ use faer::sparse::linalg::cholesky::{
     SymbolicCholeskyRaw, SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
 
 use super::BlockPattern;
@@ -32,8 +32,9 @@ const SUPERNODAL_MIN_SIZE: usize = 300;
 /// Symbolic analysis of one pattern and the numeric factor of its last matrix.
 pub struct SparseCholesky {
     symbolic: SymbolicCholesky<usize>,
-    col_ptr: Vec<usize>,
-    row_idx: Vec<usize>,
+    /// The matrix's pattern, checked once (faer checks a borrowed view on every
+    /// construction, an O(nnz) pass per factorization).
+    structure: SymbolicSparseColMat<usize>,
     l_values: Vec<f64>,
     mem: MemBuffer,
     par: Par,
@@ -69,9 +70,14 @@ impl SparseCholesky {
         supernodal: bool,
     ) -> Result<Self, CholeskyError> {
         let n = pattern.size();
-        let col_ptr = pattern.col_ptr().to_vec();
-        let row_idx = pattern.row_idx().to_vec();
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &col_ptr, None, &row_idx);
+        let structure = SymbolicSparseColMat::new_checked(
+            n,
+            n,
+            pattern.col_ptr().to_vec(),
+            None,
+            pattern.row_idx().to_vec(),
+        );
+        let sym = structure.as_ref();
         let symbolic = factorize_symbolic_cholesky(
             sym,
             Side::Upper,
@@ -103,8 +109,7 @@ impl SparseCholesky {
         let l_values = vec![0.0; symbolic.len_val()];
         Ok(SparseCholesky {
             symbolic,
-            col_ptr,
-            row_idx,
+            structure,
             l_values,
             mem: MemBuffer::new(req),
             par,
@@ -116,9 +121,7 @@ impl SparseCholesky {
     /// `values`.
     pub fn factorize(&mut self, values: &[f64]) -> Result<(), CholeskyError> {
         self.factorized = false;
-        let n = self.col_ptr.len() - 1;
-        let sym = SymbolicSparseColMatRef::new_checked(n, n, &self.col_ptr, None, &self.row_idx);
-        let a = SparseColMatRef::new(sym, values);
+        let a = SparseColMatRef::new(self.structure.as_ref(), values);
         let result = self.symbolic.factorize_numeric_llt::<f64>(
             &mut self.l_values,
             a,
@@ -158,7 +161,7 @@ impl SparseCholesky {
                 "solve before a successful factorization".into(),
             ));
         }
-        let n = self.col_ptr.len() - 1;
+        let n = self.structure.nrows();
         if rhs.len() != n * ncols || ncols > 3 {
             return Err(CholeskyError::Internal(
                 "right-hand side has the wrong size".into(),
