@@ -4,6 +4,8 @@
 and covariances excluded), --repeat runs each, alternating rows and linear solvers,
 medians; with iterations and accuracy so the time is read beside what it bought.
 Usage: python3 scripts/bench_long_row.py [--repeat 5] [--lengths 30,300]
+       [--simulate-args "--odometry-scale 0.03"]
+       [--optimize-args "--max-stalk-step 3 --relative-tolerance 1e-4"]
 """
 import argparse, json, os, statistics, subprocess, tempfile
 
@@ -16,6 +18,8 @@ def main():
     ap.add_argument("--lengths", default="30,300")
     ap.add_argument("--linear", default="cholesky,schur")
     ap.add_argument("--bin", default=None)
+    ap.add_argument("--simulate-args", default="", help="extra `simulate` flags, e.g. --odometry-scale 0.03")
+    ap.add_argument("--optimize-args", default="", help="extra `optimize` flags, e.g. --max-stalk-step 3")
     a = ap.parse_args()
     binary = a.bin or subprocess.check_output([os.path.join(ROOT, "scripts/build.sh")], text=True).strip()
     tmp = tempfile.mkdtemp()
@@ -23,7 +27,7 @@ def main():
     runs = {}
     for length in lengths:
         run = os.path.join(tmp, "row-%s" % length)
-        sim = json.loads(subprocess.check_output([binary, "simulate", "--preset", "conventional", "--seed", "1", "--length-m", length, "-o", run, "--json"]))
+        sim = json.loads(subprocess.check_output([binary, "simulate", "--preset", "conventional", "--seed", "1", "--length-m", length, "-o", run, "--json", *a.simulate_args.split()]))
         runs[length] = (run, sim["build"])
     times = {(l, s): [] for l in lengths for s in linears}
     last = {}
@@ -31,12 +35,13 @@ def main():
         for length in lengths:
             for linear in linears:
                 run = runs[length][0]
-                out = subprocess.check_output([binary, "optimize", os.path.join(run, "graph.json"), "--linear", linear, "--json",
+                out = subprocess.check_output([binary, "optimize", os.path.join(run, "graph.json"), "--linear", linear, "--json", *a.optimize_args.split(),
                                                "-o", os.path.join(run, "joint-%s.result.json" % linear)])
                 r = json.loads(out)
                 times[(length, linear)].append(r["solve_seconds"])
                 last[(length, linear)] = r
-    print("conventional seed 1, median of %d alternating runs, %s" % (a.repeat, os.uname().nodename))
+    print("conventional seed 1, median of %d alternating runs, %s; simulate %s; optimize %s" % (
+        a.repeat, os.uname().nodename, a.simulate_args or "(defaults)", a.optimize_args or "(defaults)"))
     print("| row | keyframes | stalks | linear solver | iterations | termination | median s | ε1 cm | ATE m |")
     print("|---|---:|---:|---|---:|---|---:|---:|---:|")
     for length in lengths:
