@@ -55,23 +55,13 @@ impl<'a> CdrReader<'a> {
         })
     }
 
+    /// `n` bytes of a primitive of size `n`, aligned to its size (at most 8).
     fn take(&mut self, n: usize, what: &'static str) -> Result<&'a [u8], CdrError> {
-        // Primitives align to their own size (at most 8).
         let align = n.min(8);
         if align > 1 {
             self.pos = self.pos.div_ceil(align) * align;
         }
-        let end = self.pos + n;
-        if end > self.data.len() {
-            return Err(CdrError::Truncated {
-                at: self.pos + 4,
-                needed: end - self.data.len(),
-                what,
-            });
-        }
-        let bytes = &self.data[self.pos..end];
-        self.pos = end;
-        Ok(bytes)
+        self.take_bytes(n, what)
     }
 
     fn array<const N: usize>(&mut self, what: &'static str) -> Result<[u8; N], CdrError> {
