@@ -4,28 +4,20 @@
 //! on ties), the estimate aligned to the reference by Umeyama without scale, then
 //! the RMSE of the position differences.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use nalgebra::Vector3;
 
 use super::alignment::umeyama;
+use crate::graph::io::TextFileError;
 
 /// evo's default `--t_max_diff`.
 pub const MAX_STAMP_DIFF_S: f64 = 0.01;
 
 #[derive(Debug, thiserror::Error)]
 pub enum TumError {
-    #[error("{path}: {error}")]
-    Io {
-        path: PathBuf,
-        error: std::io::Error,
-    },
-    #[error("{path}:{line}: {message}")]
-    Parse {
-        path: PathBuf,
-        line: usize,
-        message: String,
-    },
+    #[error(transparent)]
+    File(#[from] TextFileError),
     #[error("{0}")]
     Association(String),
 }
@@ -39,10 +31,7 @@ pub struct TumTrajectory {
 
 impl TumTrajectory {
     pub fn read(path: &Path) -> Result<Self, TumError> {
-        let text = std::fs::read_to_string(path).map_err(|error| TumError::Io {
-            path: path.to_path_buf(),
-            error,
-        })?;
+        let text = TextFileError::read(path)?;
         Self::parse(path, &text)
     }
 
@@ -57,11 +46,8 @@ impl TumTrajectory {
             if line.is_empty() || line.starts_with('#') {
                 continue;
             }
-            let error = |message: String| TumError::Parse {
-                path: path.to_path_buf(),
-                line: i + 1,
-                message,
-            };
+            let error =
+                |message: String| TumError::from(TextFileError::parse(path, i + 1, message));
             let v: Vec<f64> = line
                 .split_whitespace()
                 .map(|f| {
@@ -86,11 +72,7 @@ impl TumTrajectory {
             t.positions.push(Vector3::new(v[1], v[2], v[3]));
         }
         if t.stamps.is_empty() {
-            return Err(TumError::Parse {
-                path: path.to_path_buf(),
-                line: text.lines().count().max(1),
-                message: "no poses".into(),
-            });
+            return Err(TextFileError::parse(path, text.lines().count().max(1), "no poses").into());
         }
         Ok(t)
     }

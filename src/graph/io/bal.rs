@@ -15,6 +15,8 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use super::TextFileError;
+
 use nalgebra::{Vector2, Vector3};
 
 use crate::graph::factors::SnavelyReprojectionFactor;
@@ -23,21 +25,8 @@ use crate::graph::{
     SO3,
 };
 
-/// Why a BAL file could not be used.
-#[derive(Debug, thiserror::Error)]
-pub enum BalError {
-    #[error("{path}: {error}")]
-    Io {
-        path: PathBuf,
-        error: std::io::Error,
-    },
-    #[error("{path}:{line}: {message}")]
-    Parse {
-        path: PathBuf,
-        line: usize,
-        message: String,
-    },
-}
+/// Why a BAL file could not be used: the file, and the line.
+pub type BalError = TextFileError;
 
 /// One pixel measurement.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -98,11 +87,7 @@ impl<'a> Tokens<'a> {
     }
 
     fn error(&self, message: String) -> BalError {
-        BalError::Parse {
-            path: self.path.to_path_buf(),
-            line: self.line.max(1),
-            message,
-        }
+        TextFileError::parse(self.path, self.line.max(1), message)
     }
 
     fn next_token(&mut self, what: &str) -> Result<&'a str, BalError> {
@@ -146,10 +131,7 @@ impl<'a> Tokens<'a> {
 
 impl BalProblem {
     pub fn read(path: &Path) -> Result<Self, BalError> {
-        let text = std::fs::read_to_string(path).map_err(|error| BalError::Io {
-            path: path.to_path_buf(),
-            error,
-        })?;
+        let text = TextFileError::read(path)?;
         Self::parse(path, &text)
     }
 

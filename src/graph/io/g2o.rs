@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, Vector3};
 
+use super::TextFileError;
 use crate::graph::factors::{BetweenSE2, BetweenSE3};
 use crate::graph::key::{x2, X};
 use crate::graph::{FactorGraph, FactorKind, Key, NoiseModel, Value, Values, SE2, SE3, SO3};
@@ -20,17 +21,8 @@ use crate::graph::{FactorGraph, FactorKind, Key, NoiseModel, Value, Values, SE2,
 /// What went wrong reading or writing a g2o file.
 #[derive(Debug, thiserror::Error)]
 pub enum G2oError {
-    #[error("{path}: {error}")]
-    Io {
-        path: PathBuf,
-        error: std::io::Error,
-    },
-    #[error("{path}:{line}: {message}")]
-    Parse {
-        path: PathBuf,
-        line: usize,
-        message: String,
-    },
+    #[error(transparent)]
+    File(#[from] TextFileError),
     #[error("{path}: {message}")]
     Invalid { path: PathBuf, message: String },
 }
@@ -91,11 +83,11 @@ struct Line<'a> {
 
 impl Line<'_> {
     fn err(&self, message: impl Into<String>) -> G2oError {
-        G2oError::Parse {
-            path: self.path.to_path_buf(),
-            line: self.number,
-            message: message.into(),
-        }
+        G2oError::File(TextFileError::parse(
+            &self.path,
+            self.number,
+            message.into(),
+        ))
     }
     fn expect_len(&self, n: usize, what: &str) -> Result<(), G2oError> {
         if self.tokens.len() != n {
@@ -175,10 +167,7 @@ impl G2oProblem {
     /// Reads a g2o file.
     pub fn read(path: impl AsRef<Path>) -> Result<Self, G2oError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|error| G2oError::Io {
-            path: path.to_path_buf(),
-            error,
-        })?;
+        let text = TextFileError::read(path)?;
         Self::parse(path, &text)
     }
 
@@ -294,31 +283,29 @@ impl G2oProblem {
         }
         for e in &edges {
             if e.from == e.to {
-                return Err(G2oError::Parse {
-                    path: path.to_path_buf(),
-                    line: e.line,
-                    message: format!("edge connects vertex {} to itself", e.from),
-                });
+                return Err(G2oError::File(TextFileError::parse(
+                    &path,
+                    e.line,
+                    format!("edge connects vertex {} to itself", e.from),
+                )));
             }
             if !vertices.is_empty() {
                 for id in [e.from, e.to] {
                     if !vertices.contains_key(&id) {
-                        return Err(G2oError::Parse {
-                            path: path.to_path_buf(),
-                            line: e.line,
-                            message: format!(
-                                "edge refers to vertex {id}, which has no VERTEX line"
-                            ),
-                        });
+                        return Err(G2oError::File(TextFileError::parse(
+                            &path,
+                            e.line,
+                            format!("edge refers to vertex {id}, which has no VERTEX line"),
+                        )));
                     }
                 }
             }
             NoiseModel::from_information_like_gtsam(&e.information).map_err(|err| {
-                G2oError::Parse {
-                    path: path.to_path_buf(),
-                    line: e.line,
-                    message: format!("bad information matrix: {err}"),
-                }
+                G2oError::File(TextFileError::parse(
+                    &path,
+                    e.line,
+                    format!("bad information matrix: {err}"),
+                ))
             })?;
         }
         Ok(G2oProblem {
@@ -346,11 +333,11 @@ impl G2oProblem {
         for e in &self.edges {
             let (noise, _) =
                 NoiseModel::from_information_like_gtsam(&e.information).map_err(|err| {
-                    G2oError::Parse {
-                        path: self.path.clone(),
-                        line: e.line,
-                        message: format!("bad information matrix: {err}"),
-                    }
+                    G2oError::File(TextFileError::parse(
+                        &self.path,
+                        e.line,
+                        format!("bad information matrix: {err}"),
+                    ))
                 })?;
             let kind = if e.to == e.from + 1 {
                 FactorKind::Odometry
@@ -517,12 +504,8 @@ impl G2oProblem {
     /// Writes the problem with `values` to `path` (atomically).
     pub fn write(&self, path: impl AsRef<Path>, values: &Values) -> Result<(), G2oError> {
         let path = path.as_ref();
-        super::write_atomically(path, self.to_g2o_string(values).as_bytes()).map_err(|error| {
-            G2oError::Io {
-                path: path.to_path_buf(),
-                error,
-            }
-        })
+        super::write_atomically(path, self.to_g2o_string(values).as_bytes())
+            .map_err(|error| G2oError::File(TextFileError::io(path, error)))
     }
 }
 

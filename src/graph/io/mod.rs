@@ -11,7 +11,46 @@ pub use pose_record::PoseRecord;
 pub use versioned::{parse_versioned, read_versioned, VersionedError};
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// Why a text file (g2o, BAL, TUM) could not be read: the file, and the line
+/// when the fault is in its content.
+#[derive(Debug, thiserror::Error)]
+pub enum TextFileError {
+    #[error("{path}: {error}")]
+    Io {
+        path: PathBuf,
+        error: std::io::Error,
+    },
+    #[error("{path}:{line}: {message}")]
+    Parse {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
+}
+
+impl TextFileError {
+    pub fn parse(path: &Path, line: usize, message: impl Into<String>) -> Self {
+        TextFileError::Parse {
+            path: path.to_path_buf(),
+            line,
+            message: message.into(),
+        }
+    }
+
+    pub fn io(path: &Path, error: std::io::Error) -> Self {
+        TextFileError::Io {
+            path: path.to_path_buf(),
+            error,
+        }
+    }
+
+    /// The whole file as text, or an error naming it.
+    pub fn read(path: &Path) -> Result<String, Self> {
+        std::fs::read_to_string(path).map_err(|e| Self::io(path, e))
+    }
+}
 
 /// Writes `contents` to `path` through a temporary file in the same folder and a
 /// rename, so a failure half-way never leaves a truncated file where the user's was.
