@@ -2,10 +2,12 @@
 //!
 //! - [`camera`]: pinhole cameras on the body (defined in [`crate::graph::camera`]).
 //! - [`observations`]: the measurements of one field run, as plain values.
+//! - [`ground_plane`]: the paper's ground plane and corn line from front RGB-D.
 
 pub use crate::graph::camera;
 pub mod builder;
 pub mod convex_distance;
+pub mod ground_plane;
 pub mod initializer;
 pub mod observations;
 pub mod sfm_distance;

@@ -23,6 +23,7 @@ pub enum Stream {
     Features = 8,
     Gnss = 9,
     Prior = 10,
+    Imu = 12,
 }
 
 /// The generator of `stream` for `seed`.

@@ -36,6 +36,7 @@ pub struct Scenario {
     pub detector: DetectorParams,
     pub features: FeatureParams,
     pub gnss: GnssParams,
+    pub imu: ImuParams,
 }
 
 /// `[run]`: how long the row is, where the run starts and how often keyframes come.
@@ -193,6 +194,12 @@ pub struct CameraParams {
     /// 640×480 (paper: D435 front and side cameras).
     pub front_intrinsics: Intrinsics,
     pub side_intrinsics: Intrinsics,
+    /// The back camera (rendered runs only): at `back_position_m` on the body,
+    /// looking along body −x tilted down by `back_tilt_deg` at the ground; its IMU
+    /// sits in its optical frame.
+    pub back_position_m: [f64; 3],
+    pub back_tilt_deg: f64,
+    pub back_intrinsics: Intrinsics,
 }
 
 /// `[odometry]`: keyframe-to-keyframe motion from ground-facing visual SLAM.
@@ -306,6 +313,24 @@ pub struct FeatureParams {
 }
 
 /// `[gnss]`: RTK fixes of the body origin, only in the headlands.
+/// The back camera's IMU on `/back/imu` (rendered runs), united at the gyro rate.
+/// Noise densities are continuous-time: white noise σ·√rate per sample, bias
+/// random walk σ·√dt per sample; each bias starts at N(0, bias_sd²) per axis.
+/// **TerraSentia** ZED IMU (gyro 1.64e-4 rad/s/√Hz, 6.98e-6 rad/s²/√Hz; accel
+/// 1.45e-3 m/s²/√Hz, 3.45e-5 m/s³/√Hz), inflated 10× as its authors advise.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImuParams {
+    pub rate_hz: f64,
+    pub gyro_noise_density: f64,
+    pub gyro_random_walk: f64,
+    pub gyro_bias_sd: f64,
+    pub accel_noise_density: f64,
+    pub accel_random_walk: f64,
+    pub accel_bias_sd: f64,
+    pub gravity_mps2: f64,
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GnssParams {
@@ -382,6 +407,9 @@ impl Default for Scenario {
                 side_tilt_deg: 20.0,
                 front_intrinsics: Intrinsics::d435_640x480(),
                 side_intrinsics: Intrinsics::d435_640x480(),
+                back_position_m: [-0.25, 0.0, 0.35],
+                back_tilt_deg: 50.0,
+                back_intrinsics: Intrinsics::d435_640x480(),
             },
             odometry: OdometryParams {
                 sigmas: [7e-4, 7e-4, 7e-4, 1e-3, 1e-3, 1e-3],
@@ -426,6 +454,16 @@ impl Default for Scenario {
             gnss: GnssParams {
                 sigma_m: 0.02,
                 rate_hz: 1.0,
+            },
+            imu: ImuParams {
+                rate_hz: 200.0,
+                gyro_noise_density: 1.64e-3,
+                gyro_random_walk: 6.98e-5,
+                gyro_bias_sd: 2e-3,
+                accel_noise_density: 1.45e-2,
+                accel_random_walk: 3.45e-4,
+                accel_bias_sd: 3e-2,
+                gravity_mps2: 9.81,
             },
         }
     }

@@ -118,6 +118,7 @@ impl Scenario {
         self.validate_weeds_wind_rover()?;
         self.validate_cameras()?;
         self.validate_sensors()?;
+        self.validate_imu()?;
         self.validate_detector()?;
         self.validate_features()
     }
@@ -245,7 +246,28 @@ impl Scenario {
         within("cameras.side_x_m", c.side_x_m, -10.0, 10.0)?;
         within("cameras.side_tilt_deg", c.side_tilt_deg, -80.0, 80.0)?;
         intrinsics("cameras.front_intrinsics", &c.front_intrinsics)?;
-        intrinsics("cameras.side_intrinsics", &c.side_intrinsics)
+        intrinsics("cameras.side_intrinsics", &c.side_intrinsics)?;
+        for (i, v) in c.back_position_m.iter().enumerate() {
+            within(&format!("cameras.back_position_m[{i}]"), *v, -10.0, 10.0)?;
+        }
+        within("cameras.back_tilt_deg", c.back_tilt_deg, 0.0, 90.0)?;
+        intrinsics("cameras.back_intrinsics", &c.back_intrinsics)
+    }
+
+    fn validate_imu(&self) -> Result<(), SimError> {
+        let m = &self.imu;
+        within("imu.rate_hz", m.rate_hz, 1.0, 10_000.0)?;
+        for (key, v) in [
+            ("imu.gyro_noise_density", m.gyro_noise_density),
+            ("imu.gyro_random_walk", m.gyro_random_walk),
+            ("imu.gyro_bias_sd", m.gyro_bias_sd),
+            ("imu.accel_noise_density", m.accel_noise_density),
+            ("imu.accel_random_walk", m.accel_random_walk),
+            ("imu.accel_bias_sd", m.accel_bias_sd),
+        ] {
+            within(key, v, 0.0, 10.0)?;
+        }
+        within("imu.gravity_mps2", m.gravity_mps2, 0.0, 100.0)
     }
 
     fn validate_sensors(&self) -> Result<(), SimError> {

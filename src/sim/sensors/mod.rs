@@ -15,6 +15,7 @@ pub(crate) mod anchors;
 pub(crate) mod boxes;
 pub(crate) mod detector;
 pub(crate) mod features;
+pub(crate) mod imu;
 pub(crate) mod odometry;
 pub(crate) mod planes;
 pub(crate) mod rig;

@@ -4,7 +4,8 @@
 //! `front_tilt_deg`. Side `side` (index 0): facing the right row (body −y) from
 //! `side_distance_m` (m, horizontally) away, at `side_height_m`, tilted down by
 //! `side_tilt_deg`; `side_left` (index 1, when two are asked for) mirrors it toward
-//! the left row. Poses are body_from_camera in optical frames (x right, y down, z
+//! the left row. Back: at `cameras.back_position_m`, looking along body −x tilted
+//! down by `back_tilt_deg` at the ground. Poses are body_from_camera in optical frames (x right, y down, z
 //! forward), exactly as the measurement file records them.
 
 use nalgebra::Vector3;
@@ -21,6 +22,9 @@ pub(crate) struct Rig {
     pub body_from_front: SE3,
     pub sides: Vec<Camera>,
     pub body_from_sides: Vec<SE3>,
+    /// The ground-facing back camera (rendered runs; its IMU is in its frame).
+    pub back: Camera,
+    pub body_from_back: SE3,
 }
 
 impl Rig {
@@ -52,11 +56,21 @@ impl Rig {
             sides.push(camera(name, c.side_intrinsics, &pose));
             body_from_sides.push(pose);
         }
+        let tilt = c.back_tilt_deg.to_radians();
+        let back_pose = mounted(
+            "back",
+            Vector3::from(c.back_position_m),
+            Vector3::new(-tilt.cos(), 0.0, -tilt.sin()),
+            Vector3::new(-tilt.sin(), 0.0, tilt.cos()),
+        )?;
+        let back = camera("back", c.back_intrinsics, &back_pose);
         Ok(Rig {
             front,
             body_from_front: front_pose,
             sides,
             body_from_sides,
+            back,
+            body_from_back: back_pose,
         })
     }
 }
