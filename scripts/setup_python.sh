@@ -2,7 +2,8 @@
 # Creates .venv with the Python tools the tests and benchmarks use: GTSAM 4.3 (the
 # peer), and the tools the exports must open in (rerun-sdk of the crate's version,
 # evo, geojson, pymap3d), and mcap + mcap-ros2-support (an independent CDR writer
-# for the bag reader's test). Idempotent: a venv that has them costs a second.
+# for the bag reader's test), rosbags (a second bag reader), and OpenCV (the
+# rendered runs' feature check). Idempotent: a venv that has them costs a second.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ ! -x .venv/bin/python ]; then
@@ -16,4 +17,7 @@ if ! .venv/bin/python -c "import rerun, evo, geojson, pymap3d; assert rerun.__ve
 fi
 if ! .venv/bin/python -c "import mcap, mcap_ros2" 2>/dev/null; then
     .venv/bin/pip install --quiet mcap==1.6.0 mcap-ros2-support==0.6.0
+fi
+if ! .venv/bin/python -c "import cv2; assert cv2.__version__ == '4.10.0'" 2>/dev/null; then
+    .venv/bin/pip install --quiet opencv-python-headless==4.10.0.84
 fi

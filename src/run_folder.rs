@@ -11,6 +11,7 @@ use crate::sim::{simulate, Scenario, SimulatedRun};
 /// A simulated run, its graph, and the bytes of the files it is written as.
 pub struct RunFolder {
     pub run: SimulatedRun,
+    pub seed: u64,
     pub report: BuildReport,
     pub files: Vec<(&'static str, Vec<u8>)>,
 }
@@ -36,12 +37,41 @@ impl RunFolder {
             ("truth.json", serde_json::to_vec(&run.truth)?),
             ("graph.json", serde_json::to_vec(&graph)?),
         ];
-        Ok(RunFolder { run, report, files })
+        Ok(RunFolder {
+            run,
+            seed,
+            report,
+            files,
+        })
+    }
+
+    /// Records the true pose of every rendered frame in `truth.json`.
+    pub fn set_frames(&mut self, frames: Vec<crate::sim::TrueFrame>) -> anyhow::Result<()> {
+        self.run.truth.frames = frames;
+        let bytes = serde_json::to_vec(&self.run.truth)?;
+        for (name, data) in &mut self.files {
+            if *name == "truth.json" {
+                *data = bytes.clone();
+            }
+        }
+        Ok(())
     }
 
     /// Writes the folder; an existing one is replaced only with `force`.
     pub fn write(&self, dir: &Path, force: bool) -> anyhow::Result<()> {
-        write_folder(dir, &self.files, force)
+        write_folder(dir, &self.files, force, |_| Ok(()))
+    }
+
+    /// Writes the folder, letting `fill` add to it (the rendered bag) before it
+    /// is moved into place: a run killed half-way leaves only a hidden staging
+    /// folder, never a `dir` that looks complete.
+    pub fn write_with(
+        &self,
+        dir: &Path,
+        force: bool,
+        fill: impl FnOnce(&Path) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        write_folder(dir, &self.files, force, fill)
     }
 }
 
@@ -93,7 +123,12 @@ fn check_replaceable(dir: &Path, force: bool) -> anyhow::Result<()> {
 /// Writes the files of a run folder into a fresh sibling folder, then moves it in
 /// place, so an existing run is never left half-overwritten; on failure the staging
 /// folder is removed and a run moved aside is put back.
-fn write_folder(dir: &Path, files: &[(&str, Vec<u8>)], force: bool) -> anyhow::Result<()> {
+fn write_folder(
+    dir: &Path,
+    files: &[(&str, Vec<u8>)],
+    force: bool,
+    fill: impl FnOnce(&Path) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
     check_replaceable(dir, force)?;
     let parent = dir
         .parent()
@@ -115,7 +150,7 @@ fn write_folder(dir: &Path, files: &[(&str, Vec<u8>)], force: bool) -> anyhow::R
             std::fs::write(staging.join(file), bytes)
                 .with_context(|| format!("{}: cannot write {file}", staging.display()))?;
         }
-        Ok(())
+        fill(&staging)
     })();
     if let Err(e) = staged {
         let _ = std::fs::remove_dir_all(&staging);

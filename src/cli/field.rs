@@ -14,6 +14,7 @@ use crate::graph::io::{GraphFile, GraphSelection};
 use crate::graph::{FactorKind, RobustKernel};
 use crate::mapping::{parse_kinds, run, Config, MapResult};
 use crate::run_folder::RunFolder;
+use crate::sim::recording::{self, RecordOptions};
 use crate::sim::{Scenario, Truth};
 use crate::solvers::SolverOptions;
 
@@ -53,6 +54,22 @@ pub struct SimulateArgs {
     /// of this 1-σ (e.g. 0.03 for 3 %).
     #[arg(long, value_name = "SIGMA")]
     odometry_scale: Option<f64>,
+    /// Render the three cameras and write `RUN/bag/`, a ROS 2 bag (rosbag2
+    /// folder, MCAP) with images, depth, IMU, odometry, GNSS and detections.
+    #[arg(long)]
+    render: bool,
+    /// Camera frame rate of the rendered bag (Hz).
+    #[arg(long, default_value_t = 30.0, requires = "render")]
+    fps: f64,
+    /// Raw sensor_msgs/Image frames instead of JPEG / PNG CompressedImage.
+    #[arg(long, requires = "render")]
+    raw_images: bool,
+    /// JPEG quality of the compressed colour frames (1-100).
+    #[arg(long, default_value_t = 90, requires = "render")]
+    jpeg_quality: u8,
+    /// Also write the side-camera frames with COCO stalk boxes to DIR.
+    #[arg(long, value_name = "DIR", requires = "render")]
+    export_coco: Option<PathBuf>,
     /// Replace RUN if it exists.
     #[arg(long)]
     force: bool,
@@ -207,13 +224,46 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
         },
         ..Default::default()
     };
-    let folder = RunFolder::simulate(&scenario, args.seed, &options)?;
-    folder.write(&args.output, args.force)?;
+    let mut folder = RunFolder::simulate(&scenario, args.seed, &options)?;
+    let mut recorded = None;
+    if args.render {
+        let record = RecordOptions {
+            fps: args.fps,
+            compressed: !args.raw_images,
+            jpeg_quality: args.jpeg_quality,
+            coco: args.export_coco.clone(),
+            ..Default::default()
+        };
+        folder.set_frames(recording::true_frames(&folder.run, args.seed, args.fps)?)?;
+        let started = std::time::Instant::now();
+        folder.write_with(&args.output, args.force, |staging| {
+            let mut progress = |done: usize, total: usize| {
+                eprint!("\rrendering: {done}/{total} frames");
+                if done == total {
+                    eprintln!();
+                }
+            };
+            let summary = recording::record(
+                &folder.run,
+                args.seed,
+                &staging.join("bag"),
+                &record,
+                &mut progress,
+            )?;
+            recorded = Some((summary, started.elapsed().as_secs_f64()));
+            Ok(())
+        })?;
+    } else {
+        folder.write(&args.output, args.force)?;
+    }
     let (run, report) = (&folder.run, &folder.report);
     if args.json {
+        let bag = recorded.as_ref().map(|(summary, seconds)| {
+            serde_json::json!({ "summary": summary, "seconds": seconds })
+        });
         println!(
             "{}",
-            serde_json::json!({ "run": args.output, "seed": args.seed, "build": report })
+            serde_json::json!({ "run": args.output, "seed": args.seed, "build": report, "bag": bag })
         );
     } else {
         println!(
@@ -221,6 +271,16 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
             args.output.display(), report.keyframes, report.stalks, run.truth.stalks.len(), report.detections,
             report.sfm_estimates, report.sfm_small_translation, report.sfm_no_consensus, report.short_tracks_dropped
         );
+        if let Some((summary, seconds)) = &recorded {
+            println!(
+                "{}: {} frames × {} cameras, {} messages, {:.1} MB in {seconds:.1} s",
+                args.output.join("bag").display(),
+                summary.frames,
+                summary.camera_frames / summary.frames.max(1),
+                summary.messages,
+                summary.bag_bytes as f64 / 1e6
+            );
+        }
     }
     Ok(())
 }

@@ -7,6 +7,7 @@ mod export;
 mod field;
 mod g2o;
 mod optimize;
+mod realism;
 mod solver_args;
 
 use std::process::ExitCode;
@@ -43,8 +44,11 @@ enum Command {
         #[command(subcommand)]
         command: bal::BalCommand,
     },
-    /// Simulate a field run: writes RUN/{scenario.toml, truth.json, graph.json}.
+    /// Simulate a field run: writes RUN/{scenario.toml, truth.json, graph.json},
+    /// and with --render RUN/bag/ (a ROS 2 bag of the rendered cameras).
     Simulate(field::SimulateArgs),
+    /// Realism checks of rendered runs: ground normal and truth boxes.
+    Realism(realism::RealismArgs),
     /// Run a configuration (paper or joint) on one graph file or a batch of them.
     Optimize(optimize::OptimizeArgs),
     /// Accuracy of a result against the run's truth.
@@ -62,6 +66,7 @@ pub fn main() -> ExitCode {
         Command::Bag { command } => bag::run(command),
         Command::Export(args) => export::export_command(args),
         Command::Simulate(args) => field::simulate_command(args),
+        Command::Realism(args) => realism::realism_command(args),
         Command::Optimize(args) => optimize::optimize_command(args),
         Command::Eval(args) => field::eval_command(args),
         Command::Ablate(args) => field::ablate_command(args),

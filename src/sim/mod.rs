@@ -27,6 +27,8 @@
 pub mod error;
 pub mod presets;
 pub mod random;
+pub mod realism;
+pub mod recording;
 pub mod rover;
 pub mod scenario;
 pub mod scenario_file;
@@ -41,7 +43,7 @@ use serde::{Deserialize, Serialize};
 pub use error::SimError;
 pub use scenario::Scenario;
 pub use scene::Scene;
-pub use truth::Truth;
+pub use truth::{TrueFrame, Truth};
 
 use crate::frontend::observations::Measurements;
 use crate::graph::io::PoseRecord;
@@ -96,6 +98,8 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<SimulatedRun, SimError
             .iter()
             .map(|d| d.keyframe)
             .collect(),
+        seed: Some(seed),
+        frames: Vec::new(),
     };
     let mut measurements = sensed.measurements;
     let offset = Vector3::from(scenario.run.offset);

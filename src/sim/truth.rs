@@ -26,6 +26,21 @@ pub struct Truth {
     /// frames" counts boxes the graph left out (tracks of one box).
     #[serde(default)]
     pub detection_keyframes: Vec<usize>,
+    /// The seed the run was simulated with (the scene is rebuilt from it and
+    /// `scenario.toml`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// Rendered runs: world_from_body at every camera frame of the bag.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub frames: Vec<TrueFrame>,
+}
+
+/// The true body pose at one rendered frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrueFrame {
+    /// The frame's ROS stamp (ns), as in the bag's headers.
+    pub stamp_ns: u64,
+    pub world_from_body: PoseRecord,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

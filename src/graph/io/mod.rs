@@ -62,6 +62,31 @@ pub fn write_atomically(path: &Path, contents: &[u8]) -> std::io::Result<()> {
     })
 }
 
+/// Moves the finished folder `staged` to `target`. An existing `target` is first
+/// moved aside and removed only once the new one is in place (put back if the
+/// move fails), so at no moment is there a half-written `target`.
+pub fn replace_dir(staged: &Path, target: &Path) -> std::io::Result<()> {
+    if !target.exists() {
+        return std::fs::rename(staged, target);
+    }
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let aside = target.with_file_name(format!(".{name}.old-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&aside);
+    std::fs::rename(target, &aside)?;
+    if let Err(e) = std::fs::rename(staged, target) {
+        let _ = std::fs::rename(&aside, target);
+        return Err(e);
+    }
+    if aside.is_dir() {
+        std::fs::remove_dir_all(&aside)
+    } else {
+        std::fs::remove_file(&aside)
+    }
+}
+
 /// Lets `write` fill a temporary file beside `path` (same extension, so writers
 /// that go by it still work), then renames it over `path`; on any error the
 /// temporary file is removed and `path` is left as it was.

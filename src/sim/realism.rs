@@ -1,0 +1,316 @@
+//! Objective checks that a rendered run (`RUN/bag/`) looks to a vision frontend
+//! like the field it was rendered from, read back from the bag as a user would:
+//!
+//! - **ground normal**: the paper's ground-plane method
+//!   ([`crate::frontend::ground_plane`]) on the front RGB-D frame nearest each
+//!   keyframe, against the true ground normal at the fitted inliers' centroid;
+//! - **truth boxes**: every `/truth/<side>/detections` box against the stalk it
+//!   names, projected with the true pose: the axis must cross the box, and the
+//!   depth image inside the box must see the stalk's surface at its true range.
+//!
+//! The feature check of the back camera (SIFT, epipolar lines) is in
+//! `scripts/check_render.py`, with OpenCV.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use anyhow::{bail, Context};
+use nalgebra::{Vector2, Vector3};
+use serde::Serialize;
+
+use crate::bag::cdr::{self, Decoded};
+use crate::bag::Bag;
+use crate::frontend::ground_plane::{fit_ground, GroundFitOptions};
+use crate::graph::camera::Intrinsics;
+use crate::graph::SE3;
+use crate::sim::sensors::rig::Rig;
+use crate::sim::{Scenario, Scene, Truth};
+
+/// The realism numbers of one run.
+#[derive(Clone, Debug, Serialize)]
+pub struct Realism {
+    pub front_frames: usize,
+    pub ground_fits: usize,
+    pub ground_normal_median_deg: f64,
+    pub ground_normal_p95_deg: f64,
+    pub truth_boxes: usize,
+    /// Boxes the stalk's projected axis crosses (its centre row inside the box).
+    pub boxes_on_axis: f64,
+    /// Median |box centre u − projected axis u| at the box's centre row (px).
+    pub box_axis_offset_median_px: f64,
+    /// Median |depth − true range| at the box's axis pixel, where depth is valid (m).
+    pub box_depth_error_median_m: f64,
+}
+
+/// Checks `run_dir` (scenario.toml, truth.json with its seed and frames, bag/).
+pub fn check(run_dir: &Path) -> anyhow::Result<Realism> {
+    let scenario = Scenario::from_toml_file(&run_dir.join("scenario.toml"))?;
+    let truth_path = run_dir.join("truth.json");
+    let truth = Truth::read(&truth_path)?;
+    let seed = truth
+        .seed
+        .with_context(|| format!("{}: no seed recorded", truth_path.display()))?;
+    let scene = Scene::build(&scenario, seed)?;
+    let offset = Vector3::from(scenario.run.offset);
+    for (s, t) in scene.stalks.iter().zip(&truth.stalks) {
+        if (s.stem.ground_point + offset - t.ground_point).norm() > 1e-9 {
+            bail!(
+                "{}: stalk {} is not where scenario.toml and seed {seed} put it",
+                truth_path.display(),
+                t.id
+            );
+        }
+    }
+    let rig = Rig::new(&scenario)?;
+    let bag = Bag::open(&run_dir.join("bag"))?;
+    let poses: BTreeMap<u64, SE3> = truth
+        .frames
+        .iter()
+        .filter_map(|f| {
+            let mut pose = f.world_from_body.to_se3()?;
+            // Back to the scene's frame (before run.offset).
+            pose.translation -= offset;
+            Some((f.stamp_ns, pose))
+        })
+        .collect();
+    if poses.is_empty() {
+        bail!("{}: no rendered frames recorded", truth_path.display());
+    }
+    let start = crate::sim::recording::messages::RUN_START_NS;
+    let keyframe_ns: Vec<u64> = (0..scenario.keyframe_count())
+        .map(|k| start + (k as f64 / scenario.run.keyframe_rate_hz * 1e9).round() as u64)
+        .collect();
+
+    let ground = ground_errors(&bag, &poses, &keyframe_ns, &rig, &scene)?;
+    let boxes = box_checks(&bag, &poses, &rig, &scene, start)?;
+    let (median, p95) = (quantile(&ground.1, 0.5), quantile(&ground.1, 0.95));
+    let on_axis = boxes.iter().filter(|b| b.on_axis).count();
+    let offsets: Vec<f64> = boxes.iter().map(|b| b.offset_px).collect();
+    let depths: Vec<f64> = boxes.iter().filter_map(|b| b.depth_error_m).collect();
+    Ok(Realism {
+        front_frames: ground.0,
+        ground_fits: ground.1.len(),
+        ground_normal_median_deg: median,
+        ground_normal_p95_deg: p95,
+        truth_boxes: boxes.len(),
+        boxes_on_axis: on_axis as f64 / boxes.len().max(1) as f64,
+        box_axis_offset_median_px: quantile(&offsets, 0.5),
+        box_depth_error_median_m: quantile(&depths, 0.5),
+    })
+}
+
+/// The q-quantile (nearest rank) of `values`; NaN when empty.
+fn quantile(values: &[f64], q: f64) -> f64 {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let i = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1;
+    v[i]
+}
+
+/// A colour or depth frame decoded from the bag.
+fn decode_color(image: &cdr::Image) -> anyhow::Result<Vec<u8>> {
+    if image.format.is_empty() {
+        return Ok(image.data.clone());
+    }
+    let mut decoder = zune_jpeg::JpegDecoder::new(std::io::Cursor::new(&image.data[..]));
+    decoder
+        .decode()
+        .map_err(|e| anyhow::anyhow!("JPEG frame at {} s: {e:?}", image.header.stamp.seconds()))
+}
+
+fn decode_depth(image: &cdr::Image) -> anyhow::Result<Vec<u16>> {
+    if image.format.is_empty() {
+        return Ok(image
+            .data
+            .chunks_exact(2)
+            .map(|c| u16::from_le_bytes([c[0], c[1]]))
+            .collect());
+    }
+    let png = image
+        .data
+        .get(12..)
+        .context("compressedDepth frame shorter than its header")?;
+    let mut reader = png::Decoder::new(std::io::Cursor::new(png)).read_info()?;
+    let mut buf = vec![0; reader.output_buffer_size().context("PNG too large")?];
+    let info = reader.next_frame(&mut buf)?;
+    Ok(buf[..info.buffer_size()]
+        .chunks_exact(2)
+        .map(|c| u16::from_be_bytes([c[0], c[1]]))
+        .collect())
+}
+
+/// The images of one topic by stamp.
+fn images(bag: &Bag, topic: &str) -> anyhow::Result<BTreeMap<u64, cdr::Image>> {
+    let mut out = BTreeMap::new();
+    for m in bag.messages.iter().filter(|m| m.topic == topic) {
+        match bag.decode(m) {
+            Some(Ok(Decoded::Image(image))) => {
+                out.insert(m.log_time, *image);
+            }
+            Some(Err(e)) => return Err(e.into()),
+            _ => bail!("{topic}: not an image topic"),
+        }
+    }
+    Ok(out)
+}
+
+fn topic_prefix(bag: &Bag, camera: &str, what: &str) -> anyhow::Result<String> {
+    let topics = bag.topics();
+    let raw = format!("/{camera}/{what}/image_raw");
+    for candidate in [
+        raw.clone(),
+        format!("{raw}/compressed"),
+        format!("{raw}/compressedDepth"),
+    ] {
+        if topics.contains_key(&candidate) {
+            return Ok(candidate);
+        }
+    }
+    bail!("the bag has no {raw} topic")
+}
+
+/// (front frames looked at, normal errors in degrees).
+fn ground_errors(
+    bag: &Bag,
+    poses: &BTreeMap<u64, SE3>,
+    keyframe_ns: &[u64],
+    rig: &Rig,
+    scene: &Scene,
+) -> anyhow::Result<(usize, Vec<f64>)> {
+    let colors = images(bag, &topic_prefix(bag, "front", "color")?)?;
+    let depths = images(bag, &topic_prefix(bag, "front", "aligned_depth_to_color")?)?;
+    let k = rig.front.intrinsics;
+    let options = GroundFitOptions::default();
+    let mut looked = 0;
+    let mut errors = Vec::new();
+    for &t in keyframe_ns {
+        // The frame nearest the keyframe.
+        let Some((&stamp, color)) = nearest(&colors, t) else {
+            continue;
+        };
+        let (Some(depth), Some(body)) = (depths.get(&stamp), poses.get(&stamp)) else {
+            continue;
+        };
+        looked += 1;
+        let rgb = decode_color(color)?;
+        let depth = decode_depth(depth)?;
+        let Some(fit) = fit_ground(&rgb, &depth, &k, &options) else {
+            continue;
+        };
+        let world_from_cam = body.compose(&rig.body_from_front);
+        let c = world_from_cam.transform_point(&fit.centroid);
+        let truth = world_from_cam
+            .rotation
+            .inverse()
+            .act(&scene.ground.normal(c.x, c.y));
+        errors.push(fit.normal.dot(&truth).clamp(-1.0, 1.0).acos().to_degrees());
+    }
+    Ok((looked, errors))
+}
+
+fn nearest<V>(map: &BTreeMap<u64, V>, t: u64) -> Option<(&u64, &V)> {
+    let after = map.range(t..).next();
+    let before = map.range(..t).next_back();
+    match (before, after) {
+        (Some(b), Some(a)) => Some(if t - b.0 <= a.0 - t { b } else { a }),
+        (b, a) => b.or(a),
+    }
+}
+
+struct BoxCheck {
+    on_axis: bool,
+    offset_px: f64,
+    depth_error_m: Option<f64>,
+}
+
+fn box_checks(
+    bag: &Bag,
+    poses: &BTreeMap<u64, SE3>,
+    rig: &Rig,
+    scene: &Scene,
+    start_ns: u64,
+) -> anyhow::Result<Vec<BoxCheck>> {
+    let mut out = Vec::new();
+    for (camera, body_from_camera) in rig.sides.iter().zip(&rig.body_from_sides) {
+        let topic = format!("/truth/{}/detections", camera.name);
+        let depths = images(bag, &topic_prefix(bag, &camera.name, "aligned_depth_to_color")?)?;
+        let k = camera.intrinsics;
+        for m in bag.messages.iter().filter(|m| m.topic == topic) {
+            let Some(Ok(Decoded::Detections(array))) = bag.decode(m) else {
+                bail!("{topic}: message at {} ns is not a Detection2DArray", m.log_time);
+            };
+            let detections = array.1;
+            let (Some(body), Some(depth)) = (poses.get(&m.log_time), depths.get(&m.log_time))
+            else {
+                continue;
+            };
+            let depth = decode_depth(depth)?;
+            let world_from_cam = body.compose(body_from_camera);
+            let t = (m.log_time - start_ns) as f64 * 1e-9;
+            for d in &detections {
+                let Ok(id) = d.id.parse::<usize>() else {
+                    bail!("{topic}: box id '{}' is not a stalk id", d.id);
+                };
+                let Some(stalk) = scene.stalks.get(id) else {
+                    bail!("{topic}: no stalk {id}");
+                };
+                out.push(check_box(d, &stalk.stem, scene, t, &world_from_cam, &k, &depth));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Where the stalk's axis crosses the box's centre row, and the depth there.
+fn check_box(
+    d: &cdr::Detection2D,
+    stem: &crate::sim::scene::Stem,
+    scene: &Scene,
+    t: f64,
+    world_from_cam: &SE3,
+    k: &Intrinsics,
+    depth: &[u16],
+) -> BoxCheck {
+    let cam_from_world = world_from_cam.inverse();
+    let (cu, cv) = (d.center[0], d.center[1]);
+    let (half_w, half_h) = (d.size[0] * 0.5, d.size[1] * 0.5);
+    // Walk up the axis to the height whose projection is on the box's centre row.
+    let mut best: Option<(f64, Vector2<f64>, f64)> = None;
+    let steps = 200;
+    for i in 0..=steps {
+        let h = stem.height_m * i as f64 / steps as f64;
+        let p = cam_from_world.transform_point(&stem.point_at(&scene.wind, t, h));
+        let Some(px) = k.project(&p) else { continue };
+        let gap = (px.y - cv).abs();
+        if best.as_ref().is_none_or(|b| gap < b.0) {
+            best = Some((gap, px, p.norm()));
+        }
+    }
+    let Some((_, px, range)) = best else {
+        return BoxCheck {
+            on_axis: false,
+            offset_px: f64::INFINITY,
+            depth_error_m: None,
+        };
+    };
+    let on_axis = (px.x - cu).abs() <= half_w + 1.0 && (px.y - cv).abs() <= half_h;
+    let (u, v) = (px.x.round(), px.y.round());
+    let depth_error_m = if u >= 0.0 && v >= 0.0 && u < k.width as f64 && v < k.height as f64 {
+        let z = f64::from(depth[v as usize * k.width as usize + u as usize]) * 1e-3;
+        // Depth is z, not range: compare z with the axis point's z minus the
+        // stalk's radius (the surface faces the camera).
+        let ray = k.ray(&Vector2::new(px.x, px.y));
+        let true_z = range / ray.norm() - stem.diameter_m * 0.5;
+        (z > 0.0).then(|| (z - true_z).abs())
+    } else {
+        None
+    };
+    BoxCheck {
+        on_axis,
+        offset_px: (px.x - cu).abs(),
+        depth_error_m,
+    }
+}
