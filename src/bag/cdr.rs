@@ -6,6 +6,10 @@
 //!
 //! The decoders below are the message types a field run uses; each reads the
 //! message's fields in the order of its ROS 2 Humble .msg definition.
+//! [`CdrWriter`] and the `encode_*` functions are their mirror images, for the
+//! bags rowslam writes ([`super::writer`]): little-endian, and the message padded
+//! to a multiple of 4 bytes as rmw_fastrtps (Humble's default middleware) sends
+//! it; every decoder here and in rosbags / mcap-ros2-support accepts that padding.
 
 /// Why a message could not be decoded.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -139,6 +143,100 @@ impl<'a> CdrReader<'a> {
             0..=3 => Ok(()),
             n => Err(CdrError::Trailing(n)),
         }
+    }
+}
+
+/// Serializes one message: the little-endian encapsulation header 00 01 00 00,
+/// then fields appended in .msg order, each primitive aligned to its size
+/// counted from the end of the header (as [`CdrReader`] reads them).
+#[derive(Debug)]
+pub struct CdrWriter {
+    buf: Vec<u8>,
+}
+
+impl Default for CdrWriter {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl CdrWriter {
+    pub fn new() -> Self {
+        CdrWriter {
+            buf: vec![0x00, 0x01, 0x00, 0x00],
+        }
+    }
+
+    /// Pads with zeros until the payload length is a multiple of `n`.
+    fn align(&mut self, n: usize) {
+        while (self.buf.len() - 4) % n != 0 {
+            self.buf.push(0);
+        }
+    }
+
+    pub fn u8(&mut self, v: u8) {
+        self.buf.push(v);
+    }
+    pub fn i8(&mut self, v: i8) {
+        self.buf.push(v as u8);
+    }
+    pub fn bool(&mut self, v: bool) {
+        self.buf.push(u8::from(v));
+    }
+    pub fn u16(&mut self, v: u16) {
+        self.align(2);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+    pub fn u32(&mut self, v: u32) {
+        self.align(4);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+    pub fn i32(&mut self, v: i32) {
+        self.align(4);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+    pub fn f64(&mut self, v: f64) {
+        self.align(8);
+        self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+
+    /// A sequence or string length. A field run's lengths are far below 4 GiB;
+    /// a longer one saturates (and the message then fails to decode) rather
+    /// than panicking.
+    fn len(&mut self, n: usize) {
+        self.u32(u32::try_from(n).unwrap_or(u32::MAX));
+    }
+
+    /// A string: u32 length including the NUL, the bytes, the NUL.
+    pub fn string(&mut self, s: &str) {
+        self.len(s.len() + 1);
+        self.buf.extend_from_slice(s.as_bytes());
+        self.buf.push(0);
+    }
+
+    /// A uint8[] sequence: u32 count, then the raw bytes.
+    pub fn bytes(&mut self, data: &[u8]) {
+        self.len(data.len());
+        self.buf.extend_from_slice(data);
+    }
+
+    /// A fixed-size float64[N] array (no count).
+    pub fn f64s(&mut self, values: &[f64]) {
+        for &v in values {
+            self.f64(v);
+        }
+    }
+
+    /// A float64[] sequence: u32 count, then the values.
+    pub fn f64_seq(&mut self, values: &[f64]) {
+        self.len(values.len());
+        self.f64s(values);
+    }
+
+    /// The message, padded to a multiple of 4 bytes.
+    pub fn finish(mut self) -> Vec<u8> {
+        self.align(4);
+        self.buf
     }
 }
 
@@ -526,6 +624,148 @@ pub fn decode(type_name: &str, data: &[u8]) -> Option<Result<Decoded, CdrError>>
     })
 }
 
+fn put_header(w: &mut CdrWriter, h: &Header) {
+    w.i32(h.stamp.sec);
+    w.u32(h.stamp.nanosec);
+    w.string(&h.frame_id);
+}
+
+fn put_pose(w: &mut CdrWriter, p: &Pose) {
+    w.f64s(&p.position);
+    w.f64s(&p.orientation);
+}
+
+/// std_msgs/String.
+pub fn encode_string(s: &str) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    w.string(s);
+    w.finish()
+}
+
+/// nav_msgs/Odometry.
+pub fn encode_odometry(o: &Odometry) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    put_header(&mut w, &o.header);
+    w.string(&o.child_frame_id);
+    put_pose(&mut w, &o.pose);
+    w.f64s(&o.pose_covariance);
+    w.f64s(&o.twist);
+    w.f64s(&o.twist_covariance);
+    w.finish()
+}
+
+/// tf2_msgs/TFMessage.
+pub fn encode_tf(transforms: &[TransformStamped]) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    w.len(transforms.len());
+    for t in transforms {
+        put_header(&mut w, &t.header);
+        w.string(&t.child_frame_id);
+        put_pose(&mut w, &t.transform);
+    }
+    w.finish()
+}
+
+/// geometry_msgs/PoseWithCovarianceStamped.
+pub fn encode_pose_with_covariance(p: &PoseWithCovarianceStamped) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    put_header(&mut w, &p.header);
+    put_pose(&mut w, &p.pose);
+    w.f64s(&p.covariance);
+    w.finish()
+}
+
+/// sensor_msgs/Imu.
+pub fn encode_imu(m: &Imu) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    put_header(&mut w, &m.header);
+    w.f64s(&m.orientation);
+    w.f64s(&m.orientation_covariance);
+    w.f64s(&m.angular_velocity);
+    w.f64s(&m.angular_velocity_covariance);
+    w.f64s(&m.linear_acceleration);
+    w.f64s(&m.linear_acceleration_covariance);
+    w.finish()
+}
+
+/// sensor_msgs/NavSatFix (its NavSatStatus inline: int8 status, uint16 service).
+pub fn encode_nav_sat_fix(m: &NavSatFix) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    put_header(&mut w, &m.header);
+    w.i8(m.status);
+    w.u16(m.service);
+    w.f64(m.latitude);
+    w.f64(m.longitude);
+    w.f64(m.altitude);
+    w.f64s(&m.position_covariance);
+    w.u8(m.position_covariance_type);
+    w.finish()
+}
+
+/// sensor_msgs/CameraInfo (its RegionOfInterest inline).
+pub fn encode_camera_info(m: &CameraInfo) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    put_header(&mut w, &m.header);
+    w.u32(m.height);
+    w.u32(m.width);
+    w.string(&m.distortion_model);
+    w.f64_seq(&m.d);
+    w.f64s(&m.k);
+    w.f64s(&m.r);
+    w.f64s(&m.p);
+    w.u32(m.binning_x);
+    w.u32(m.binning_y);
+    for v in m.roi {
+        w.u32(v);
+    }
+    w.bool(m.do_rectify);
+    w.finish()
+}
+
+/// sensor_msgs/Image (`format` is not part of it and is not written).
+pub fn encode_image(m: &Image) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    put_header(&mut w, &m.header);
+    w.u32(m.height);
+    w.u32(m.width);
+    w.string(&m.encoding);
+    w.u8(u8::from(m.is_bigendian));
+    w.u32(m.step);
+    w.bytes(&m.data);
+    w.finish()
+}
+
+/// sensor_msgs/CompressedImage: header, `format`, `data` (the size and
+/// encoding fields of [`Image`] are not part of it and are not written).
+pub fn encode_compressed_image(m: &Image) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    put_header(&mut w, &m.header);
+    w.string(&m.format);
+    w.bytes(&m.data);
+    w.finish()
+}
+
+/// vision_msgs/Detection2DArray (vision_msgs 4.x, Humble).
+pub fn encode_detections(header: &Header, detections: &[Detection2D]) -> Vec<u8> {
+    let mut w = CdrWriter::new();
+    put_header(&mut w, header);
+    w.len(detections.len());
+    for d in detections {
+        put_header(&mut w, &d.header);
+        w.len(d.results.len());
+        for r in &d.results {
+            w.string(&r.class_id);
+            w.f64(r.score);
+            put_pose(&mut w, &r.pose);
+            w.f64s(&r.covariance);
+        }
+        w.f64s(&d.center);
+        w.f64s(&d.size);
+        w.string(&d.id);
+    }
+    w.finish()
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {
@@ -549,5 +789,202 @@ mod tests {
         assert_eq!(r.string().unwrap(), "");
         assert_eq!(r.f64().unwrap(), 2.5);
         r.finish().unwrap();
+    }
+    /// Odd-length strings (frame ids of 1, 2, 3, 5 bytes) put every following
+    /// u32 and f64 at a different padding; each must land where the reader
+    /// looks for it.
+    fn header(frame: &str, sec: i32) -> Header {
+        Header {
+            stamp: Time {
+                sec,
+                nanosec: 123_456_789,
+            },
+            frame_id: frame.into(),
+        }
+    }
+
+    fn seq(n: usize, scale: f64) -> Vec<f64> {
+        (0..n).map(|i| (i as f64 + 0.5) * scale).collect()
+    }
+
+    fn arr<const N: usize>(scale: f64) -> [f64; N] {
+        std::array::from_fn(|i| (i as f64 - 1.25) * scale)
+    }
+
+    fn pose(k: f64) -> Pose {
+        Pose {
+            position: [1.5 * k, -2.25 * k, 1e-9 * k],
+            orientation: [0.1, -0.2, 0.3, 0.9273618495495704],
+        }
+    }
+
+    #[test]
+    fn the_writer_matches_rosbag2_bytes_and_pads_to_four() {
+        // The talker bag's std_msgs/String "hi" layout (see the test above).
+        assert_eq!(
+            encode_string("hi"),
+            [0, 1, 0, 0, 3, 0, 0, 0, b'h', b'i', 0, 0]
+        );
+        let mut w = CdrWriter::new();
+        w.u8(7);
+        w.f64(2.5);
+        let bytes = w.finish();
+        // 1 byte, 7 bytes of padding to the f64's 8-byte boundary, the f64.
+        assert_eq!(bytes.len(), 4 + 16);
+        assert_eq!(&bytes[5..12], &[0; 7]);
+        let mut r = CdrReader::new(&bytes).unwrap();
+        assert_eq!(r.u8().unwrap(), 7);
+        assert_eq!(r.f64().unwrap(), 2.5);
+        r.finish().unwrap();
+    }
+
+    #[test]
+    fn every_message_type_round_trips() {
+        for frame in ["", "a", "ab", "abc", "odom1", "side_color_optical"] {
+            let o = Odometry {
+                header: header(frame, -3),
+                child_frame_id: format!("{frame}x"),
+                pose: pose(2.0),
+                pose_covariance: arr::<36>(0.01),
+                twist: arr::<6>(0.3),
+                twist_covariance: arr::<36>(-0.02),
+            };
+            assert_eq!(decode_odometry(&encode_odometry(&o)).unwrap(), o);
+
+            let tf = vec![
+                TransformStamped {
+                    header: header(frame, 1),
+                    child_frame_id: "b".into(),
+                    transform: pose(1.0),
+                },
+                TransformStamped {
+                    header: header("map", 2),
+                    child_frame_id: format!("{frame}_link"),
+                    transform: pose(-4.0),
+                },
+            ];
+            assert_eq!(decode_tf(&encode_tf(&tf)).unwrap(), tf);
+            assert_eq!(decode_tf(&encode_tf(&[])).unwrap(), vec![]);
+
+            let p = PoseWithCovarianceStamped {
+                header: header(frame, 9),
+                pose: pose(3.0),
+                covariance: arr::<36>(0.5),
+            };
+            assert_eq!(
+                decode_pose_with_covariance(&encode_pose_with_covariance(&p)).unwrap(),
+                p
+            );
+
+            let imu = Imu {
+                header: header(frame, 10),
+                orientation: [0.1, -0.2, 0.3, 0.9273618495495704],
+                orientation_covariance: arr::<9>(0.01),
+                angular_velocity: [0.01, -0.02, 0.5],
+                angular_velocity_covariance: arr::<9>(1e-4),
+                linear_acceleration: [0.3, 0.1, 9.81],
+                linear_acceleration_covariance: arr::<9>(2e-3),
+            };
+            assert_eq!(decode_imu(&encode_imu(&imu)).unwrap(), imu);
+
+            let fix = NavSatFix {
+                header: header(frame, 11),
+                status: -1,
+                service: 0x000b,
+                latitude: 40.0648123456789,
+                longitude: -88.2089987654321,
+                altitude: 221.25,
+                position_covariance: arr::<9>(4e-4),
+                position_covariance_type: 2,
+            };
+            assert_eq!(decode_nav_sat_fix(&encode_nav_sat_fix(&fix)).unwrap(), fix);
+
+            for d in [seq(0, 1.0), seq(5, 0.1), seq(8, -0.01)] {
+                let info = CameraInfo {
+                    header: header(frame, 12),
+                    height: 480,
+                    width: 640,
+                    distortion_model: if d.len() == 8 {
+                        "rational_polynomial".into()
+                    } else {
+                        "plumb_bob".into()
+                    },
+                    d,
+                    k: arr::<9>(615.0),
+                    r: arr::<9>(1.0),
+                    p: arr::<12>(615.0),
+                    binning_x: 1,
+                    binning_y: 2,
+                    roi: [1, 2, 3, 4],
+                    do_rectify: true,
+                };
+                assert_eq!(
+                    decode_camera_info(&encode_camera_info(&info)).unwrap(),
+                    info
+                );
+            }
+
+            for n in [0usize, 1, 7, 12] {
+                let image = Image {
+                    header: header(frame, 14),
+                    height: 2,
+                    width: 3,
+                    encoding: "16UC1".into(),
+                    is_bigendian: n == 7,
+                    step: 6,
+                    format: String::new(),
+                    data: (0..n as u8).collect(),
+                };
+                assert_eq!(decode_image(&encode_image(&image)).unwrap(), image);
+                let compressed = Image {
+                    header: header(frame, 13),
+                    height: 0,
+                    width: 0,
+                    encoding: String::new(),
+                    is_bigendian: false,
+                    step: 0,
+                    format: "16UC1; compressedDepth png".into(),
+                    data: (0..n as u8).rev().collect(),
+                };
+                assert_eq!(
+                    decode_compressed_image(&encode_compressed_image(&compressed)).unwrap(),
+                    compressed
+                );
+            }
+
+            let h = header(frame, 15);
+            let detections = vec![
+                Detection2D {
+                    header: header("cam", 15),
+                    results: vec![
+                        Hypothesis {
+                            class_id: "stalk".into(),
+                            score: 0.87,
+                            pose: pose(0.5),
+                            covariance: arr::<36>(0.1),
+                        },
+                        Hypothesis {
+                            class_id: "weed".into(),
+                            score: 0.125,
+                            pose: pose(-0.5),
+                            covariance: arr::<36>(0.2),
+                        },
+                    ],
+                    center: [312.5, 240.25, 0.05],
+                    size: [14.0, 180.5],
+                    id: "s305".into(),
+                },
+                Detection2D {
+                    header: header(frame, 16),
+                    results: vec![],
+                    center: [100.0, 200.0, 0.1],
+                    size: [9.0, 90.0],
+                    id: String::new(),
+                },
+            ];
+            let bytes = encode_detections(&h, &detections);
+            assert_eq!(decode_detections(&bytes).unwrap(), (h, detections));
+            assert_eq!(bytes.len() % 4, 0);
+        }
     }
 }
