@@ -5,8 +5,15 @@
 //!
 //! A truncated or corrupt file is an error naming it, never a panic; a sqlite3
 //! bag (`storage_identifier: sqlite3`) is refused by name.
+//!
+//! [`writer::BagWriter`] writes the same format (a rosbag2 folder with one
+//! MCAP file, as ROS 2 Humble records it), with the message definitions of
+//! [`schemas`] and the encoders of [`cdr`].
 
 pub mod cdr;
+mod mcap_write;
+pub mod schemas;
+pub mod writer;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -23,6 +30,10 @@ pub enum BagError {
     Mcap { path: PathBuf, message: String },
     #[error("{path}: {message}")]
     Metadata { path: PathBuf, message: String },
+    /// A bag could not be written as asked (unknown type, bad topic name, a
+    /// folder that is not a bag in the way).
+    #[error("{path}: {message}")]
+    Write { path: PathBuf, message: String },
     #[error("{path}: topic {topic} ({type_name}), message at {log_time} ns: {error}")]
     Decode {
         path: PathBuf,
