@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Creates .venv with the Python tools the tests and benchmarks use: GTSAM 4.3 (the
 # peer), and the tools the exports must open in (rerun-sdk of the crate's version,
-# evo, geojson, pymap3d), and mcap + mcap-ros2-support (an independent CDR writer
-# for the bag reader's test). Idempotent: a venv that has them costs a second.
+# evo, geojson, pymap3d), mcap + mcap-ros2-support (an independent CDR writer
+# for the bag reader's test) and rosbags (a second independent reader of the bags
+# rowslam writes, scripts/read_bag.py). Idempotent: a venv that has them costs a second.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if [ ! -x .venv/bin/python ]; then
@@ -16,4 +17,7 @@ if ! .venv/bin/python -c "import rerun, evo, geojson, pymap3d; assert rerun.__ve
 fi
 if ! .venv/bin/python -c "import mcap, mcap_ros2" 2>/dev/null; then
     .venv/bin/pip install --quiet mcap==1.6.0 mcap-ros2-support==0.6.0
+fi
+if ! .venv/bin/python -c "import importlib.metadata as m; assert m.version('rosbags') == '0.11.9'" 2>/dev/null; then
+    .venv/bin/pip install --quiet rosbags==0.11.9
 fi

@@ -317,3 +317,379 @@ fn sensor_messages_written_by_python_decode_to_their_values() {
     }
     let _ = std::fs::remove_file(&out);
 }
+
+mod written {
+    //! Bags written by rowslam's BagWriter: read back by the Rust reader, by
+    //! two Python readers (scripts/read_bag.py) and byte-identical on a rerun.
+
+    use std::path::{Path, PathBuf};
+
+    use rowslam::bag::cdr::{self, *};
+    use rowslam::bag::writer::BagWriter;
+    use rowslam::bag::Bag;
+
+    fn header(frame: &str, sec: i32) -> Header {
+        Header {
+            stamp: Time {
+                sec,
+                nanosec: 250_000_001,
+            },
+            frame_id: frame.into(),
+        }
+    }
+
+    fn filled<const N: usize>(scale: f64) -> [f64; N] {
+        std::array::from_fn(|i| (i as f64 - 2.5) * scale)
+    }
+
+    fn pose(k: f64) -> Pose {
+        Pose {
+            position: [0.31 * k, -1.7 * k, 0.05],
+            orientation: [0.0, 0.0, 0.38268343236508984, 0.9238795325112867],
+        }
+    }
+
+    fn image(sec: i32, encoding: &str, width: u32, bytes_per_px: u32) -> Image {
+        let (height, step) = (3, width * bytes_per_px);
+        Image {
+            header: header("side_color_optical", sec),
+            height,
+            width,
+            encoding: encoding.into(),
+            is_bigendian: false,
+            step,
+            format: String::new(),
+            data: (0..height * step).map(|i| (i * 7 % 251) as u8).collect(),
+        }
+    }
+
+    fn compressed(sec: i32, format: &str) -> Image {
+        Image {
+            header: header("side_color_optical", sec),
+            height: 0,
+            width: 0,
+            encoding: String::new(),
+            is_bigendian: false,
+            step: 0,
+            format: format.into(),
+            data: vec![0xff, 0xd8, 0xff, 0xe0, 1, 2, 3],
+        }
+    }
+
+    /// One message of every writable type on the field-run topics
+    /// (ARCHITECTURE/DESIGN "Field-run format"): topic, type, value, encoding.
+    fn messages() -> Vec<(&'static str, &'static str, Decoded, Vec<u8>)> {
+        let odom = Odometry {
+            header: header("odom", 100),
+            child_frame_id: "base_link".into(),
+            pose: pose(1.0),
+            pose_covariance: filled::<36>(1e-3),
+            twist: [0.3, 0.0, 0.0, 0.0, 0.0, 0.01],
+            twist_covariance: filled::<36>(2e-3),
+        };
+        let tf = vec![
+            TransformStamped {
+                header: header("base_link", 0),
+                child_frame_id: "side_link".into(),
+                transform: pose(0.5),
+            },
+            TransformStamped {
+                header: header("base_link", 0),
+                child_frame_id: "back_imu".into(),
+                transform: pose(-0.5),
+            },
+        ];
+        let imu = Imu {
+            header: header("back_imu", 101),
+            orientation: [0.0, 0.0, 0.0, 1.0],
+            orientation_covariance: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            angular_velocity: [0.001, -0.002, 0.05],
+            angular_velocity_covariance: filled::<9>(1e-6),
+            linear_acceleration: [0.02, 0.01, 9.81],
+            linear_acceleration_covariance: filled::<9>(1e-4),
+        };
+        let fix = NavSatFix {
+            header: header("gnss", 102),
+            status: 2,
+            service: 1,
+            latitude: 40.0648123456789,
+            longitude: -88.2089987654321,
+            altitude: 221.25,
+            position_covariance: [4e-4, 0.0, 0.0, 0.0, 4e-4, 0.0, 0.0, 0.0, 1.6e-3],
+            position_covariance_type: 2,
+        };
+        let info = CameraInfo {
+            header: header("side_color_optical", 103),
+            height: 480,
+            width: 640,
+            distortion_model: "plumb_bob".into(),
+            d: vec![0.1, -0.2, 0.001, 0.002, 0.0],
+            k: [615.0, 0.0, 320.0, 0.0, 615.0, 240.0, 0.0, 0.0, 1.0],
+            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: [
+                615.0, 0.0, 320.0, 0.0, 0.0, 615.0, 240.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+            ],
+            binning_x: 0,
+            binning_y: 0,
+            roi: [1, 2, 3, 4],
+            do_rectify: true,
+        };
+        let detection = |id: &str, class: &str| Detection2D {
+            header: header("side_color_optical", 104),
+            results: vec![Hypothesis {
+                class_id: class.into(),
+                score: 0.87,
+                pose: pose(0.0),
+                covariance: filled::<36>(0.0),
+            }],
+            center: [312.5, 240.25, 0.0],
+            size: [14.0, 180.5],
+            id: id.into(),
+        };
+        let boxes = (
+            header("side_color_optical", 104),
+            vec![
+                detection("s305", "stalk"),
+                detection("", "weed"),
+                Detection2D {
+                    results: vec![],
+                    ..detection("x", "")
+                },
+            ],
+        );
+        let color = image(105, "rgb8", 5, 3);
+        let depth = image(105, "16UC1", 4, 2);
+        let jpeg = compressed(106, "jpeg");
+        let png = compressed(106, "16UC1; compressedDepth png");
+        let amcl = PoseWithCovarianceStamped {
+            header: header("map", 107),
+            pose: pose(2.0),
+            covariance: filled::<36>(0.01),
+        };
+        vec![
+            (
+                "/odom",
+                "nav_msgs/msg/Odometry",
+                Decoded::Odometry(Box::new(odom.clone())),
+                encode_odometry(&odom),
+            ),
+            (
+                "/tf_static",
+                "tf2_msgs/msg/TFMessage",
+                Decoded::Tf(tf.clone()),
+                encode_tf(&tf),
+            ),
+            (
+                "/back/imu",
+                "sensor_msgs/msg/Imu",
+                Decoded::Imu(Box::new(imu.clone())),
+                encode_imu(&imu),
+            ),
+            (
+                "/gnss/fix",
+                "sensor_msgs/msg/NavSatFix",
+                Decoded::NavSatFix(Box::new(fix.clone())),
+                encode_nav_sat_fix(&fix),
+            ),
+            (
+                "/side/color/camera_info",
+                "sensor_msgs/msg/CameraInfo",
+                Decoded::CameraInfo(Box::new(info.clone())),
+                encode_camera_info(&info),
+            ),
+            (
+                "/side/detections",
+                "vision_msgs/msg/Detection2DArray",
+                Decoded::Detections(Box::new(boxes.clone())),
+                encode_detections(&boxes.0, &boxes.1),
+            ),
+            (
+                "/side/color/image_raw",
+                "sensor_msgs/msg/Image",
+                Decoded::Image(Box::new(color.clone())),
+                encode_image(&color),
+            ),
+            (
+                "/side/aligned_depth_to_color/image_raw",
+                "sensor_msgs/msg/Image",
+                Decoded::Image(Box::new(depth.clone())),
+                encode_image(&depth),
+            ),
+            (
+                "/side/color/image_raw/compressed",
+                "sensor_msgs/msg/CompressedImage",
+                Decoded::Image(Box::new(jpeg.clone())),
+                encode_compressed_image(&jpeg),
+            ),
+            (
+                "/side/aligned_depth_to_color/image_raw/compressedDepth",
+                "sensor_msgs/msg/CompressedImage",
+                Decoded::Image(Box::new(png.clone())),
+                encode_compressed_image(&png),
+            ),
+            (
+                "/amcl_pose",
+                "geometry_msgs/msg/PoseWithCovarianceStamped",
+                Decoded::PoseWithCovariance(Box::new(amcl.clone())),
+                encode_pose_with_covariance(&amcl),
+            ),
+            (
+                "/chatter",
+                "std_msgs/msg/String",
+                Decoded::String("odd".into()),
+                cdr::encode_string("odd"),
+            ),
+        ]
+    }
+
+    /// A definition without comments, blank lines and repeated spaces.
+    fn normalized(text: &str) -> Vec<String> {
+        text.lines()
+            .map(|l| l.split('#').next().unwrap_or(""))
+            .map(|l| l.split_whitespace().collect::<Vec<_>>().join(" "))
+            .filter(|l| !l.is_empty())
+            .collect()
+    }
+
+    /// The stored definitions of a real rosbag2 recording (nav2_turtlebot.mcap)
+    /// equal ours once comments are dropped: same nested types, same order,
+    /// same fields.
+    #[test]
+    fn definitions_match_a_recorded_bag() {
+        let bytes = std::fs::read(super::data("nav2_turtlebot.mcap")).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let mut checked = 0;
+        for schema in summary.schemas.values() {
+            let ours = rowslam::bag::schemas::message_definition(&schema.name).unwrap();
+            let theirs = String::from_utf8(schema.data.to_vec()).unwrap();
+            assert_eq!(normalized(&ours), normalized(&theirs), "{}", schema.name);
+            assert_eq!(schema.encoding, "ros2msg");
+            checked += 1;
+        }
+        assert_eq!(checked, 3);
+    }
+
+    fn temp(name: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("rowslam-bagwriter-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    /// Writes every message of [`messages`] at 1 ms steps from t = 1.7e18 ns.
+    fn write_bag(dir: &Path) {
+        let mut bag = BagWriter::create(dir).unwrap();
+        for (i, (topic, type_name, _, cdr)) in messages().iter().enumerate() {
+            let handle = bag.add_topic(topic, type_name).unwrap();
+            bag.write(
+                handle,
+                1_700_000_000_000_000_000 + i as u64 * 1_000_000,
+                cdr,
+            )
+            .unwrap();
+        }
+        bag.finish().unwrap();
+    }
+
+    fn python() -> Option<PathBuf> {
+        std::env::var_os("ROWSLAM_TOOLS_PYTHON")
+            .map(PathBuf::from)
+            .or_else(|| {
+                Some(Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"))
+                    .filter(|p| p.exists())
+            })
+    }
+
+    #[test]
+    fn every_type_reads_back_in_rust_and_in_both_python_readers() {
+        let dir = temp("every-type");
+        write_bag(&dir);
+        let bag = Bag::open(&dir).unwrap();
+        let expected = messages();
+        assert_eq!(bag.messages.len(), expected.len());
+        for (m, (topic, type_name, value, _)) in bag.messages.iter().zip(&expected) {
+            assert_eq!(
+                (m.topic.as_str(), m.type_name.as_str()),
+                (*topic, *type_name)
+            );
+            assert_eq!(m.encoding, "cdr");
+            assert_eq!(&bag.decode(m).unwrap().unwrap(), value, "{topic}");
+        }
+        let yaml = std::fs::read_to_string(dir.join("metadata.yaml")).unwrap();
+        assert!(yaml.contains("  message_count: 12\n") && yaml.contains("nanoseconds: 11000000\n"));
+        let Some(python) = python() else {
+            eprintln!("no Python with mcap-ros2-support and rosbags: Python readers skipped");
+            std::fs::remove_dir_all(&dir).unwrap();
+            return;
+        };
+        let run = std::process::Command::new(python)
+            .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/read_bag.py"))
+            .arg(&dir)
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let report: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+        for reader in ["mcap", "rosbags"] {
+            for (topic, ..) in &expected {
+                assert_eq!(report[reader][topic], 1, "{reader} {topic}: {report}");
+            }
+            assert_eq!(report[reader].as_object().unwrap().len(), expected.len());
+        }
+        assert_eq!(report["humble_mismatches"], serde_json::json!([]));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_same_messages_give_byte_identical_folders() {
+        let (a, b) = (temp("same-a"), temp("same-b"));
+        write_bag(&a);
+        write_bag(&b);
+        for file in ["bag_0.mcap", "metadata.yaml"] {
+            let (x, y) = (
+                std::fs::read(a.join(file)).unwrap(),
+                std::fs::read(b.join(file)).unwrap(),
+            );
+            assert!(x == y, "{file} differs between two writes");
+        }
+        let mut names: Vec<_> = std::fs::read_dir(&a)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["bag_0.mcap", "metadata.yaml"]);
+        std::fs::remove_dir_all(&a).unwrap();
+        std::fs::remove_dir_all(&b).unwrap();
+    }
+
+    /// A cut or corrupted bag_0.mcap is an error naming it, never a panic.
+    #[test]
+    fn a_damaged_written_bag_is_a_named_error() {
+        let dir = temp("damaged");
+        write_bag(&dir);
+        let file = dir.join("bag_0.mcap");
+        let bytes = std::fs::read(&file).unwrap();
+        std::fs::write(&file, &bytes[..bytes.len() / 2]).unwrap();
+        let err = Bag::open(&dir).unwrap_err().to_string();
+        assert!(
+            err.contains("bag_0.mcap") && err.contains("not a readable MCAP file"),
+            "{err}"
+        );
+        // Every cut: an error (never a panic, never a silently shorter bag).
+        for cut in (0..bytes.len()).step_by(bytes.len() / 40) {
+            std::fs::write(&file, &bytes[..cut]).unwrap();
+            let err = Bag::open(&dir).unwrap_err().to_string();
+            assert!(err.contains("bag_0.mcap"), "cut at {cut}: {err}");
+        }
+        // One flipped byte inside the zstd chunk.
+        let mut bad = bytes.clone();
+        bad[bytes.len() / 3] ^= 0x5a;
+        std::fs::write(&file, &bad).unwrap();
+        let err = Bag::open(&dir).unwrap_err().to_string();
+        assert!(err.contains("bag_0.mcap"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
