@@ -169,7 +169,7 @@ impl CdrWriter {
 
     /// Pads with zeros until the payload length is a multiple of `n`.
     fn align(&mut self, n: usize) {
-        while (self.buf.len() - 4) % n != 0 {
+        while !(self.buf.len() - 4).is_multiple_of(n) {
             self.buf.push(0);
         }
     }

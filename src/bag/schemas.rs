@@ -176,9 +176,12 @@ fn dependencies(package: &str, text: &str) -> std::collections::BTreeSet<String>
                 && !base.starts_with("string<=")
                 && !base.starts_with("wstring<=")
         })
-        .map(|base| match base.contains('/') {
-            true => base.to_string(),
-            false => format!("{package}/{base}"),
+        .map(|base| {
+            if base.contains('/') {
+                base.to_string()
+            } else {
+                format!("{package}/{base}")
+            }
         })
         .collect()
 }
