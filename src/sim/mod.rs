@@ -27,6 +27,7 @@
 pub mod error;
 pub mod presets;
 pub mod random;
+pub mod render;
 pub mod rover;
 pub mod scenario;
 pub mod scenario_file;

@@ -1,0 +1,240 @@
+//! A RealSense D400-like depth model: the true depth per pixel becomes the 16-bit
+//! millimetre image an aligned depth stream gives, with noise and holes.
+//!
+//! - Noise: σ_z = z²·subpixel / (fx·baseline), Intel's depth RMS error formula
+//!   (Grunnet-Jepsen et al., "Tuning depth cameras for best performance", Intel
+//!   RealSense white paper, and the D400 series datasheet), drawn per pixel.
+//! - Holes (0): outside [min_depth, max_depth] (the D435's Min-Z is ≈0.2 m at
+//!   640×480, 0.28 m at 1280×720); near depth discontinuities, where the stereo
+//!   window straddles two surfaces or one imager is occluded; in blocks on thin
+//!   surfaces (leaves, weeds), where matching fails; and random dropouts.
+//!
+//! Every draw is a hash of (noise seed, pixel), never of thread or time, so a frame
+//! is reproducible bit for bit. The Gaussian is the Irwin–Hall sum of four 12-bit
+//! uniforms (variance exact, tails cut at ±3.46σ), much cheaper than Box–Muller.
+
+use super::params::DepthParams;
+use super::shading::{hash3, mix64};
+
+/// Pixel-aligned inputs of the depth model.
+pub(super) struct DepthInput<'a> {
+    pub width: usize,
+    pub height: usize,
+    /// True camera depth (m); +∞ where nothing was hit.
+    pub z: &'a [f32],
+    /// Whether the pixel shows a thin surface (leaf, weed).
+    pub thin: &'a [bool],
+    /// Focal length (px) of the depth image.
+    pub fx: f64,
+}
+
+/// The noise-free depth in mm: 0 outside the range or where nothing was hit.
+fn quantise(z: f64, d: &DepthParams) -> u16 {
+    if z.is_finite() && z >= d.min_depth_m && z <= d.max_depth_m {
+        (z * 1000.0).round().clamp(1.0, 65535.0) as u16
+    } else {
+        0
+    }
+}
+
+/// The depth image (mm, 0 = hole) for `input` under `d`, seeded by `seed`.
+pub(super) fn depth_image(input: &DepthInput, d: &DepthParams, seed: u64) -> Vec<u16> {
+    let (w, h, z) = (input.width, input.height, input.z);
+    if !d.noise {
+        return z.iter().map(|&v| quantise(f64::from(v), d)).collect();
+    }
+    let edge = edge_band(input, d);
+    let k = d.subpixel / (input.fx * d.baseline_m);
+    let p_edge = (d.edge_hole_probability * 65536.0) as u64;
+    let p_thin = (d.thin_hole_probability * 65536.0) as u64;
+    let p_drop = (d.dropout_probability * 65536.0) as u64;
+    let mut out = vec![0u16; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            let zt = f64::from(z[i]);
+            if !zt.is_finite() {
+                continue;
+            }
+            let hash = hash3(seed, i as u64, 0x0de9, 0);
+            let holes = mix64(hash);
+            if edge[i] && (holes & 0xffff) < p_edge {
+                continue;
+            }
+            if input.thin[i] {
+                let block = hash3(seed, (x / 3) as u64, (y / 3) as u64, 0x7415);
+                if (block & 0xffff) < p_thin {
+                    continue;
+                }
+            }
+            if ((holes >> 16) & 0xffff) < p_drop {
+                continue;
+            }
+            let s: u64 = (0..4).map(|b| (hash >> (12 * b)) & 0xfff).sum();
+            let normal = (s as f64 + 2.0 - 2.0 * 4096.0) / 4096.0 * 3f64.sqrt();
+            out[i] = quantise(zt + k * zt * zt * normal, d);
+        }
+    }
+    out
+}
+
+/// Pixels within `edge_hole_px` of a depth jump larger than `edge_threshold`·z
+/// (or of the boundary of anything drawn against empty sky).
+fn edge_band(input: &DepthInput, d: &DepthParams) -> Vec<bool> {
+    let (w, h, z) = (input.width, input.height, input.z);
+    let thr = d.edge_threshold as f32;
+    let mut mark = vec![false; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            let zi = z[i];
+            if !zi.is_finite() {
+                continue;
+            }
+            let jump = |j: usize| {
+                let zj = z[j];
+                zj.is_finite() && (zi - zj) > thr * zi
+            };
+            mark[i] = (x > 0 && jump(i - 1))
+                || (x + 1 < w && jump(i + 1))
+                || (y > 0 && jump(i - w))
+                || (y + 1 < h && jump(i + w));
+        }
+    }
+    let r = d.edge_hole_px as usize;
+    if r == 0 {
+        return mark;
+    }
+    // Separable dilation by r: rows, then columns.
+    let mut rows = vec![false; w * h];
+    for y in 0..h {
+        let mut last: Option<usize> = None;
+        for x in 0..w {
+            if mark[y * w + x] {
+                last = Some(x);
+            }
+            if last.is_some_and(|l| x - l <= r) {
+                rows[y * w + x] = true;
+            }
+        }
+        let mut next: Option<usize> = None;
+        for x in (0..w).rev() {
+            if mark[y * w + x] {
+                next = Some(x);
+            }
+            if next.is_some_and(|n| n - x <= r) {
+                rows[y * w + x] = true;
+            }
+        }
+    }
+    let mut out = rows.clone();
+    for x in 0..w {
+        let mut last: Option<usize> = None;
+        for y in 0..h {
+            if rows[y * w + x] {
+                last = Some(y);
+            }
+            if last.is_some_and(|l| y - l <= r) {
+                out[y * w + x] = true;
+            }
+        }
+        let mut next: Option<usize> = None;
+        for y in (0..h).rev() {
+            if rows[y * w + x] {
+                next = Some(y);
+            }
+            if next.is_some_and(|n| n - y <= r) {
+                out[y * w + x] = true;
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::render::RenderParams;
+
+    fn flat(z: f32, w: usize, h: usize) -> (Vec<f32>, Vec<bool>) {
+        (vec![z; w * h], vec![false; w * h])
+    }
+
+    #[test]
+    fn noise_matches_intels_rms_formula() {
+        let d = RenderParams::default().depth;
+        let (w, h) = (200, 200);
+        for z_m in [0.5f32, 1.5, 3.0] {
+            let (z, thin) = flat(z_m, w, h);
+            let input = DepthInput {
+                width: w,
+                height: h,
+                z: &z,
+                thin: &thin,
+                fx: 615.0,
+            };
+            let mm = depth_image(&input, &d, 9);
+            let vals: Vec<f64> = mm
+                .iter()
+                .filter(|&&v| v > 0)
+                .map(|&v| f64::from(v) / 1000.0)
+                .collect();
+            let n = vals.len() as f64;
+            let mean = vals.iter().sum::<f64>() / n;
+            let sd = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+            let want = f64::from(z_m).powi(2) * d.subpixel / (615.0 * d.baseline_m);
+            // Quantisation to 1 mm adds 1/12 mm² of variance.
+            let want = (want * want + 1e-6 / 12.0).sqrt();
+            assert!(
+                (sd / want - 1.0).abs() < 0.2,
+                "z {z_m}: sd {sd} want {want}"
+            );
+            assert!((mean - f64::from(z_m)).abs() < 3.0 * want / n.sqrt() + 5e-4);
+            let holes = mm.iter().filter(|&&v| v == 0).count() as f64 / (w * h) as f64;
+            assert!(holes < 3.0 * d.dropout_probability + 1e-3, "{holes}");
+        }
+    }
+
+    #[test]
+    fn holes_fall_below_min_depth_and_on_edges() {
+        let d = RenderParams::default().depth;
+        let (w, h) = (40, 40);
+        let (mut z, thin) = flat(2.0, w, h);
+        for y in 0..h {
+            for x in 0..20 {
+                z[y * w + x] = 0.15; // nearer than Min-Z
+            }
+            for x in 20..24 {
+                z[y * w + x] = 1.0;
+            }
+        }
+        let input = DepthInput {
+            width: w,
+            height: h,
+            z: &z,
+            thin: &thin,
+            fx: 615.0,
+        };
+        let mm = depth_image(&input, &d, 1);
+        assert!((0..h).all(|y| (0..20).all(|x| mm[y * w + x] == 0)));
+        let edge_holes = (0..h).filter(|y| mm[y * w + 24] == 0).count();
+        assert!(edge_holes > h / 2, "{edge_holes}");
+        let far = (0..h).filter(|y| mm[y * w + 35] > 0).count();
+        assert!(far > h * 9 / 10);
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_image_and_another_differs() {
+        let d = RenderParams::default().depth;
+        let (z, thin) = flat(1.0, 64, 64);
+        let input = DepthInput {
+            width: 64,
+            height: 64,
+            z: &z,
+            thin: &thin,
+            fx: 615.0,
+        };
+        assert_eq!(depth_image(&input, &d, 3), depth_image(&input, &d, 3));
+        assert_ne!(depth_image(&input, &d, 3), depth_image(&input, &d, 4));
+    }
+}
