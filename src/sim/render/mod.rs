@@ -62,7 +62,7 @@ use shading::{plant_albedo, Encoder, Light, Material};
 use soil::SoilTexture;
 
 /// Where the ground is solved up to (m of camera depth); haze hides the rest.
-const GROUND_FAR_M: f64 = 60.0;
+const GROUND_FAR_M: f64 = 40.0;
 
 /// The static geometry and textures of one run, built once; `Send + Sync`.
 pub struct RenderScene {
@@ -293,14 +293,18 @@ impl RenderScene {
                     let [b1, b2] = g.bary[i];
                     let b0 = 1.0 - b1 - b2;
                     let t = self.meshes.tris[tri as usize];
-                    let vs = t.map(|v| &self.meshes.verts[v as usize]);
-                    let mix = |f: &dyn Fn(usize) -> f32| b0 * f(0) + b1 * f(1) + b2 * f(2);
-                    let u = mix(&|j| vs[j].uv[0]);
-                    let v = mix(&|j| vs[j].uv[1]);
+                    let verts = &self.meshes.verts;
+                    let (va, vb, vc) = (
+                        &verts[t[0] as usize],
+                        &verts[t[1] as usize],
+                        &verts[t[2] as usize],
+                    );
+                    let u = b0 * va.uv[0] + b1 * vb.uv[0] + b2 * vc.uv[0];
+                    let v = b0 * va.uv[1] + b1 * vb.uv[1] + b2 * vc.uv[1];
                     let nl = Vector3::new(
-                        mix(&|j| vs[j].n[0]),
-                        mix(&|j| vs[j].n[1]),
-                        mix(&|j| vs[j].n[2]),
+                        b0 * va.n[0] + b1 * vb.n[0] + b2 * vc.n[0],
+                        b0 * va.n[1] + b1 * vb.n[1] + b2 * vc.n[1],
+                        b0 * va.n[2] + b1 * vb.n[2] + b2 * vc.n[2],
                     );
                     let mut n = (pp.world_rotation * nl).try_normalize(1e-12).unwrap_or(n0f);
                     if n.dot(&df) > 0.0 {

@@ -139,6 +139,7 @@ struct FleckMap {
     data: Vec<f32>,
 }
 
+/// Texels per side (a power of two: wrapping is a mask).
 const FLECK_SIZE: usize = 512;
 
 impl FleckMap {
@@ -177,9 +178,10 @@ impl FleckMap {
         let (u, v) = (x / self.texel_m - 0.5, y / self.texel_m - 0.5);
         let (uf, vf) = (u.floor(), v.floor());
         let (tx, ty) = (u - uf, v - vf);
-        let i = (uf as i64).rem_euclid(n as i64) as usize;
-        let j = (vf as i64).rem_euclid(n as i64) as usize;
-        let (i1, j1) = ((i + 1) % n, (j + 1) % n);
+        let mask = n - 1;
+        let i = (uf as i64 as usize) & mask;
+        let j = (vf as i64 as usize) & mask;
+        let (i1, j1) = ((i + 1) & mask, (j + 1) & mask);
         let d = &self.data;
         let top = d[j * n + i] + (d[j * n + i1] - d[j * n + i]) * tx;
         let bottom = d[j1 * n + i] + (d[j1 * n + i1] - d[j1 * n + i]) * tx;

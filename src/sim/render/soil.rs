@@ -28,88 +28,76 @@ pub(super) fn intersect(
     d: &Vector3<f64>,
     t_max: f64,
 ) -> Option<f64> {
+    solve(ground, c, d, None, t_max)
+}
+
+/// Safeguarded Newton on f(t) = c_z + t·d_z − z(c_xy + t·d_xy) inside the bracket
+/// the ground's bounding planes (its plane ± the undulation amplitude) give: f ≥ 0
+/// where the ray meets the upper plane, ≤ 0 at the lower one. A Newton step that
+/// leaves the bracket is replaced by bisection, so it always converges; `guess`
+/// (a neighbour's interpolated t) starts it near the answer.
+fn solve(
+    ground: &Ground,
+    c: &Vector3<f64>,
+    d: &Vector3<f64>,
+    guess: Option<f64>,
+    t_max: f64,
+) -> Option<f64> {
+    let a = ground.undulation_amplitude_m.abs();
+    let above = c.z - ground.slope.x * c.x - ground.slope.y * c.y;
+    let descent = -(d.z - ground.slope.x * d.x - ground.slope.y * d.y);
+    if !(descent > 0.0) {
+        // The ray never comes down toward the ground's plane.
+        return None;
+    }
+    let mut lo = ((above - a) / descent).max(0.0);
+    let mut hi = (above + a) / descent;
+    if !(hi > 0.0) || lo > t_max {
+        return None;
+    }
     let f = |t: f64| {
         let p = c + d * t;
         p.z - ground.height(p.x, p.y)
     };
-    let df = |t: f64| {
-        let p = c + d * t;
-        let g = ground.gradient(p.x, p.y);
-        d.z - g.x * d.x - g.y * d.y
-    };
-    if !(f(0.0) > 0.0) {
+    if f(lo) < 0.0 {
+        // The camera is under the ground surface.
         return None;
     }
-    // Start from the tangent plane under the camera, then Newton.
-    let slope = df(0.0);
-    if !(slope < 0.0) {
-        // The ray climbs at least as fast as the ground: march to find a crossing.
-        return march(&f, t_max);
-    }
-    let mut t = -f(0.0) / slope;
-    for _ in 0..12 {
-        if !(t > 0.0) || t > 4.0 * t_max {
-            return march(&f, t_max);
-        }
-        let s = df(t);
-        if !(s < 0.0) {
-            return march(&f, t_max);
-        }
-        let step = f(t) / s;
-        t -= step;
-        if step.abs() < 1e-9 * t.max(1.0) {
-            break;
-        }
-    }
-    (t > 0.0 && t <= t_max && f(t).abs() < 1e-6).then_some(t)
-}
-
-/// A slow but sure fallback: march in growing steps, then bisect.
-fn march(f: &impl Fn(f64) -> f64, t_max: f64) -> Option<f64> {
-    let (mut a, mut step) = (0.0, 0.01);
-    while a < t_max {
-        let b = (a + step).min(t_max);
-        if f(b) <= 0.0 {
-            let (mut lo, mut hi) = (a, b);
-            for _ in 0..60 {
-                let m = 0.5 * (lo + hi);
-                if f(m) > 0.0 {
-                    lo = m;
-                } else {
-                    hi = m;
-                }
-            }
-            return Some(0.5 * (lo + hi));
-        }
-        a = b;
-        step *= 1.2;
-    }
-    None
-}
-
-/// Newton's method from a good first guess t0 (a neighbour's interpolation);
-/// falls back to the full search.
-fn refine(ground: &Ground, c: &Vector3<f64>, d: &Vector3<f64>, t0: f64, t_max: f64) -> Option<f64> {
-    let mut t = t0;
-    for _ in 0..6 {
+    let mut t = guess.unwrap_or(0.5 * (lo + hi)).clamp(lo, hi);
+    for _ in 0..40 {
         let p = c + d * t;
+        let value = p.z - ground.height(p.x, p.y);
+        if value > 0.0 {
+            lo = t;
+        } else {
+            hi = t;
+        }
         let g = ground.gradient(p.x, p.y);
         let slope = d.z - g.x * d.x - g.y * d.y;
-        if !(slope < 0.0) {
+        let newton = t - value / slope;
+        let next = if slope < 0.0 && newton > lo && newton < hi {
+            newton
+        } else {
+            0.5 * (lo + hi)
+        };
+        let done = (next - t).abs() < 1e-9 * t.max(1.0) || hi - lo < 1e-9 * t.max(1.0);
+        t = next;
+        if done {
             break;
         }
-        let step = (p.z - ground.height(p.x, p.y)) / slope;
-        t -= step;
-        if step.abs() < 1e-7 * t.max(1.0) {
-            return (t > 0.0 && t <= t_max).then_some(t);
-        }
     }
-    intersect(ground, c, d, t_max)
+    (t > 0.0 && t <= t_max).then_some(t)
 }
 
-/// The largest interpolation error allowed (m) at depth z (m): 0.5 mm + 0.02 %.
-fn tolerance(z: f64) -> f64 {
-    5e-4 + 2e-4 * z
+/// Newton from a neighbour's guess.
+fn refine(ground: &Ground, c: &Vector3<f64>, d: &Vector3<f64>, t0: f64, t_max: f64) -> Option<f64> {
+    solve(ground, c, d, Some(t0), t_max)
+}
+
+/// The largest interpolation error allowed (m) at depth z (m): 0.5 mm + 2e-4·z²,
+/// a tenth of the D435's depth noise at every range (see `depth_noise`).
+pub(super) fn tolerance(z: f64) -> f64 {
+    5e-4 + 2e-4 * z * z
 }
 
 /// Per pixel, the camera depth (m) of the smooth ground, or +∞ where the ray
@@ -368,33 +356,40 @@ impl SoilTexture {
                 break;
             }
         }
-        let tile = level.size as f64 * f64::from(level.texel_m);
-        // Wrap in f64 first so far-from-origin fields keep sub-texel precision.
-        let (xw, yw) = (x.rem_euclid(tile), y.rem_euclid(tile));
-        let u = (xw / f64::from(level.texel_m)) as f32 - 0.5;
-        let v = (yw / f64::from(level.texel_m)) as f32 - 0.5;
+        // Texel coordinates in f64 (sub-texel precision hundreds of metres out);
+        // sizes are powers of two, so wrapping is a mask.
+        let inv = 1.0 / f64::from(level.texel_m);
+        let (u, v) = (x * inv - 0.5, y * inv - 0.5);
         let (uf, vf) = (u.floor(), v.floor());
-        let (tx, ty) = (u - uf, v - vf);
-        let m = level.size as i64;
-        let i0 = (uf as i64).rem_euclid(m) as usize;
-        let j0 = (vf as i64).rem_euclid(m) as usize;
-        let (i1, j1) = ((i0 + 1) % level.size, (j0 + 1) % level.size);
+        let (tx, ty) = ((u - uf) as f32, (v - vf) as f32);
+        let mask = level.size as i64 - 1;
+        let i0 = ((uf as i64) & mask) as usize;
+        let j0 = ((vf as i64) & mask) as usize;
+        let (i1, j1) = ((i0 + 1) & mask as usize, (j0 + 1) & mask as usize);
         let s = level.size;
-        let (a, b, c, d) = (
-            level.data[j0 * s + i0],
-            level.data[j0 * s + i1],
-            level.data[j1 * s + i0],
-            level.data[j1 * s + i1],
+        let d = &level.data;
+        let (a, b, c, e) = (
+            d[j0 * s + i0],
+            d[j0 * s + i1],
+            d[j1 * s + i0],
+            d[j1 * s + i1],
         );
-        let mut out = [0f32; 4];
-        for (k, o) in out.iter_mut().enumerate() {
-            let top = f32::from(a[k]) + (f32::from(b[k]) - f32::from(a[k])) * tx;
-            let bottom = f32::from(c[k]) + (f32::from(d[k]) - f32::from(c[k])) * tx;
-            *o = (top + (bottom - top) * ty) * (1.0 / 255.0);
-        }
+        let (w00, w10, w01, w11) = (
+            (1.0 - tx) * (1.0 - ty),
+            tx * (1.0 - ty),
+            (1.0 - tx) * ty,
+            tx * ty,
+        );
+        let ch = |k: usize| {
+            (f32::from(a[k]) * w00
+                + f32::from(b[k]) * w10
+                + f32::from(c[k]) * w01
+                + f32::from(e[k]) * w11)
+                * (1.0 / 255.0)
+        };
         SoilSample {
-            albedo: [out[0], out[1], out[2]],
-            height_m: out[3] * self.relief_m,
+            albedo: [ch(0), ch(1), ch(2)],
+            height_m: ch(3) * self.relief_m,
         }
     }
 }

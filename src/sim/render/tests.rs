@@ -136,8 +136,8 @@ fn ground_depth_matches_the_analytic_height_field() {
                     let got = z[j * 640 + i];
                     match want {
                         Some(t) if t < 8.0 => {
-                            // Beyond the allowance of 0.05 % of the depth.
-                            worst = worst.max((f64::from(got) - t).abs() - 5e-4 * t);
+                            // Beyond the interpolation allowance, a tenth of the sensor noise.
+                            worst = worst.max((f64::from(got) - t).abs() - soil::tolerance(t));
                             checked += 1;
                         }
                         Some(_) => {}
@@ -150,7 +150,7 @@ fn ground_depth_matches_the_analytic_height_field() {
             let tol = if relief == 0.0 { 1e-3 } else { 4e-3 };
             assert!(
                 worst < tol,
-                "relief {relief}: worst depth error {worst} m beyond 0.05 %"
+                "relief {relief}: worst depth error {worst} m beyond the allowance"
             );
         }
     }
@@ -366,7 +366,41 @@ fn speed() {
             bytes += r.render(&view(pose(&sc, x), 0.1 * f as f64)).rgb.len();
         }
         let ms = t0.elapsed().as_secs_f64() * 1e3 / n as f64;
-        println!("{name}: {ms:.1} ms/frame ({bytes} bytes)");
+        let v = view(pose(&sc, 3.0), 0.0);
+        let t1 = std::time::Instant::now();
+        let (_, tris, _) = r.rasterize_plants(&v);
+        let raster = t1.elapsed().as_secs_f64() * 1e3;
+        let t1 = std::time::Instant::now();
+        let k = &v.intrinsics;
+        let rot = *v.world_from_camera.rotation.matrix();
+        let ray = |u: f64, w: f64| rot * Vector3::new((u - k.cx) / k.fx, (w - k.cy) / k.fy, 1.0);
+        soil::ground_depth(
+            &sc.ground,
+            &v.world_from_camera.translation,
+            &ray,
+            640,
+            480,
+            60.0,
+        );
+        let ground = t1.elapsed().as_secs_f64() * 1e3;
+        let t1 = std::time::Instant::now();
+        let c = r.composite(&v);
+        let composite = t1.elapsed().as_secs_f64() * 1e3;
+        let t1 = std::time::Instant::now();
+        let input = depth_noise::DepthInput {
+            width: 640,
+            height: 480,
+            z: &c.z,
+            thin: &c.thin,
+            fx: k.fx,
+        };
+        depth_noise::depth_image(&input, &p.depth, 1);
+        let depth = t1.elapsed().as_secs_f64() * 1e3;
+        println!(
+            "{name}: {ms:.1} ms/frame ({bytes} bytes); plants {raster:.1} ms ({} triangles), ground {ground:.1}, \
+             composite (with both) {composite:.1}, depth noise {depth:.1}",
+            tris.len()
+        );
     }
 }
 
