@@ -275,27 +275,7 @@ impl BagWriter {
 
     /// Moves the old `dir` away, the new one in, then removes the old one.
     fn swap_in(&self) -> Result<(), BagError> {
-        let old = sibling(&self.dir, ".old");
-        remove_if_present(&old)?;
-        let had_old = self.dir.exists();
-        if had_old {
-            std::fs::rename(&self.dir, &old).map_err(io_error(&self.dir))?;
-        }
-        if let Err(e) = std::fs::rename(&self.partial, &self.dir) {
-            // Put the old bag back rather than leave none.
-            if had_old {
-                let _ = std::fs::rename(&old, &self.dir);
-            }
-            return Err(io_error(&self.dir)(e));
-        }
-        if let Some(parent) = self.dir.parent().filter(|p| !p.as_os_str().is_empty()) {
-            // Make the renames durable (best effort: not every filesystem can).
-            let _ = File::open(parent).and_then(|d| d.sync_all());
-        }
-        if had_old {
-            remove_if_present(&old)?;
-        }
-        Ok(())
+        crate::graph::io::replace_dir(&self.partial, &self.dir).map_err(io_error(&self.dir))
     }
 
     /// metadata.yaml as Humble's rosbag2 writes it (yaml-cpp's block layout,

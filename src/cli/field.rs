@@ -258,9 +258,9 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
     }
     let (run, report) = (&folder.run, &folder.report);
     if args.json {
-        let bag = recorded.as_ref().map(|(summary, seconds)| {
-            serde_json::json!({ "summary": summary, "seconds": seconds })
-        });
+        let bag = recorded.as_ref().map(
+            |(summary, seconds)| serde_json::json!({ "summary": summary, "seconds": seconds }),
+        );
         println!(
             "{}",
             serde_json::json!({ "run": args.output, "seed": args.seed, "build": report, "bag": bag })

@@ -29,6 +29,7 @@ pub mod presets;
 pub mod random;
 pub mod realism;
 pub mod recording;
+pub mod render;
 pub mod rover;
 pub mod scenario;
 pub mod scenario_file;

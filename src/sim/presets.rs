@@ -41,6 +41,7 @@ impl Scenario {
             }
         }
         s.preset = name.to_string();
+        s.render = crate::sim::render::RenderParams::for_preset(name);
         Ok(s)
     }
 }

@@ -236,11 +236,17 @@ fn box_checks(
     let mut out = Vec::new();
     for (camera, body_from_camera) in rig.sides.iter().zip(&rig.body_from_sides) {
         let topic = format!("/truth/{}/detections", camera.name);
-        let depths = images(bag, &topic_prefix(bag, &camera.name, "aligned_depth_to_color")?)?;
+        let depths = images(
+            bag,
+            &topic_prefix(bag, &camera.name, "aligned_depth_to_color")?,
+        )?;
         let k = camera.intrinsics;
         for m in bag.messages.iter().filter(|m| m.topic == topic) {
             let Some(Ok(Decoded::Detections(array))) = bag.decode(m) else {
-                bail!("{topic}: message at {} ns is not a Detection2DArray", m.log_time);
+                bail!(
+                    "{topic}: message at {} ns is not a Detection2DArray",
+                    m.log_time
+                );
             };
             let detections = array.1;
             let (Some(body), Some(depth)) = (poses.get(&m.log_time), depths.get(&m.log_time))
@@ -257,7 +263,15 @@ fn box_checks(
                 let Some(stalk) = scene.stalks.get(id) else {
                     bail!("{topic}: no stalk {id}");
                 };
-                out.push(check_box(d, &stalk.stem, scene, t, &world_from_cam, &k, &depth));
+                out.push(check_box(
+                    d,
+                    &stalk.stem,
+                    scene,
+                    t,
+                    &world_from_cam,
+                    &k,
+                    &depth,
+                ));
             }
         }
     }

@@ -37,6 +37,8 @@ pub struct Scenario {
     pub features: FeatureParams,
     pub gnss: GnssParams,
     pub imu: ImuParams,
+    /// How rendered runs look (`simulate --render`).
+    pub render: crate::sim::render::RenderParams,
 }
 
 /// `[run]`: how long the row is, where the run starts and how often keyframes come.
@@ -465,6 +467,7 @@ impl Default for Scenario {
                 accel_bias_sd: 3e-2,
                 gravity_mps2: 9.81,
             },
+            render: crate::sim::render::RenderParams::default(),
         }
     }
 }

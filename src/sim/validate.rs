@@ -119,6 +119,7 @@ impl Scenario {
         self.validate_cameras()?;
         self.validate_sensors()?;
         self.validate_imu()?;
+        self.render.validate()?;
         self.validate_detector()?;
         self.validate_features()
     }

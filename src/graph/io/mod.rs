@@ -67,7 +67,11 @@ pub fn write_atomically(path: &Path, contents: &[u8]) -> std::io::Result<()> {
 /// move fails), so at no moment is there a half-written `target`.
 pub fn replace_dir(staged: &Path, target: &Path) -> std::io::Result<()> {
     if !target.exists() {
-        return std::fs::rename(staged, target);
+        std::fs::rename(staged, target)?;
+        if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
+            let _ = std::fs::File::open(parent).and_then(|d| d.sync_all());
+        }
+        return Ok(());
     }
     let name = target
         .file_name()
@@ -79,6 +83,10 @@ pub fn replace_dir(staged: &Path, target: &Path) -> std::io::Result<()> {
     if let Err(e) = std::fs::rename(staged, target) {
         let _ = std::fs::rename(&aside, target);
         return Err(e);
+    }
+    if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
+        // Make the renames durable (best effort: not every filesystem can).
+        let _ = std::fs::File::open(parent).and_then(|d| d.sync_all());
     }
     if aside.is_dir() {
         std::fs::remove_dir_all(&aside)

@@ -104,6 +104,9 @@ mod tests {
         let rgb = vec![128u8; 16 * 8 * 3];
         let bytes = jpeg(&rgb, 16, 8, 90).unwrap();
         assert_eq!(&bytes[..2], &[0xFF, 0xD8]);
-        assert!(matches!(jpeg(&rgb[1..], 16, 8, 90), Err(EncodeError::Size { .. })));
+        assert!(matches!(
+            jpeg(&rgb[1..], 16, 8, 90),
+            Err(EncodeError::Size { .. })
+        ));
     }
 }

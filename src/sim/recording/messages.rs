@@ -154,7 +154,12 @@ pub fn nav_sat_fix(t_ns: u64, origin: &GeoOrigin, enu: &Vector3<f64>, sigma: f64
 }
 
 /// One static transform parent → child.
-pub fn transform(t_ns: u64, parent: &str, child: &str, parent_from_child: &SE3) -> TransformStamped {
+pub fn transform(
+    t_ns: u64,
+    parent: &str,
+    child: &str,
+    parent_from_child: &SE3,
+) -> TransformStamped {
     TransformStamped {
         header: header(t_ns, parent),
         child_frame_id: child.to_string(),
@@ -163,7 +168,13 @@ pub fn transform(t_ns: u64, parent: &str, child: &str, parent_from_child: &SE3) 
 }
 
 /// A box [u_min, v_min, u_max, v_max] as a Detection2D with one hypothesis.
-pub fn detection(t_ns: u64, frame_id: &str, bbox: &[f64; 4], score: f64, id: String) -> Detection2D {
+pub fn detection(
+    t_ns: u64,
+    frame_id: &str,
+    bbox: &[f64; 4],
+    score: f64,
+    id: String,
+) -> Detection2D {
     let [u0, v0, u1, v1] = *bbox;
     Detection2D {
         header: header(t_ns, frame_id),

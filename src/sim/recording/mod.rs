@@ -95,18 +95,19 @@ const CHUNK_FRAMES: usize = 8;
 
 /// The frame times (s) of a run at `fps`: every 1/fps from 0 to the last keyframe.
 pub fn frame_times(run: &SimulatedRun, fps: f64) -> Vec<f64> {
-    let duration = run.measurements.keyframe_stamps.last().copied().unwrap_or(0.0);
+    let duration = run
+        .measurements
+        .keyframe_stamps
+        .last()
+        .copied()
+        .unwrap_or(0.0);
     let count = (duration * fps + 1e-9).floor().max(0.0) as usize + 1;
     (0..count).map(|i| i as f64 / fps).collect()
 }
 
 /// The true body pose at every frame of `run` at `fps`, in the world frame of
 /// its truth (after `run.offset`).
-pub fn true_frames(
-    run: &SimulatedRun,
-    seed: u64,
-    fps: f64,
-) -> Result<Vec<TrueFrame>, RecordError> {
+pub fn true_frames(run: &SimulatedRun, seed: u64, fps: f64) -> Result<Vec<TrueFrame>, RecordError> {
     if !(fps > 0.0 && fps.is_finite()) {
         return Err(RecordError::FrameRate(fps));
     }
@@ -165,10 +166,12 @@ pub fn record(
     let renderer = RenderScene::new(&scene, &scenario.render, seed)?;
     let mut writer = BagWriter::create(bag_dir)?;
     let mut coco = match &options.coco {
-        Some(dir) => Some(coco::CocoWriter::create(dir).map_err(|error| RecordError::Coco {
-            path: dir.clone(),
-            error,
-        })?),
+        Some(dir) => Some(
+            coco::CocoWriter::create(dir).map_err(|error| RecordError::Coco {
+                path: dir.clone(),
+                error,
+            })?,
+        ),
         None => None,
     };
 
@@ -188,7 +191,15 @@ pub fn record(
             .par_iter()
             .map(|&(f, c)| {
                 let frame = first + f;
-                render_one(&renderer, &path, &cameras[c], frame, chunk[f], seed, options)
+                render_one(
+                    &renderer,
+                    &path,
+                    &cameras[c],
+                    frame,
+                    chunk[f],
+                    seed,
+                    options,
+                )
             })
             .collect();
         for (job, result) in jobs.iter().zip(encoded) {
@@ -388,7 +399,11 @@ fn render_one(
             is_bigendian: false,
             step: w * 2,
             format: String::new(),
-            data: image.depth_mm.iter().flat_map(|d| d.to_le_bytes()).collect(),
+            data: image
+                .depth_mm
+                .iter()
+                .flat_map(|d| d.to_le_bytes())
+                .collect(),
         });
         Ok(Encoded {
             color,
