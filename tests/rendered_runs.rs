@@ -206,7 +206,7 @@ fn rendered_pixels_agree_with_the_scene_truth() {
     assert!(f("ground_normal_median_deg") <= 0.5, "{r}");
     assert!(f("ground_normal_p95_deg") <= 1.0, "{r}");
     assert!(f("truth_boxes") > 20.0, "{r}");
-    assert!(f("boxes_on_axis") >= 0.95, "{r}");
+    assert!(f("boxes_in_silhouette") >= 0.95, "{r}");
     assert!(f("box_axis_offset_median_px") <= 3.0, "{r}");
     assert!(f("box_depth_error_median_m") <= 0.01, "{r}");
     let _ = std::fs::remove_dir_all(&dir);

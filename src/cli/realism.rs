@@ -19,7 +19,7 @@ pub struct RealismArgs {
 
 pub fn realism_command(args: RealismArgs) -> anyhow::Result<()> {
     if !args.json {
-        println!("| run | front frames | ground fits | normal error median (°) | p95 (°) | truth boxes | on the stalk axis | axis offset median (px) | depth error median (mm) |");
+        println!("| run | front frames | ground fits | normal error median (°) | p95 (°) | truth boxes | inside the stalk silhouette | axis offset median (px) | depth error median (mm) |");
         println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     }
     for run in &args.runs {
@@ -35,7 +35,7 @@ pub fn realism_command(args: RealismArgs) -> anyhow::Result<()> {
                 r.ground_normal_median_deg,
                 r.ground_normal_p95_deg,
                 r.truth_boxes,
-                100.0 * r.boxes_on_axis,
+                100.0 * r.boxes_in_silhouette,
                 r.box_axis_offset_median_px,
                 1e3 * r.box_depth_error_median_m
             );

@@ -34,8 +34,8 @@ pub struct Realism {
     pub ground_normal_median_deg: f64,
     pub ground_normal_p95_deg: f64,
     pub truth_boxes: usize,
-    /// Boxes the stalk's projected axis crosses (its centre row inside the box).
-    pub boxes_on_axis: f64,
+    /// Share of boxes inside the bounding box of their stalk's projected surface.
+    pub boxes_in_silhouette: f64,
     /// Median |box centre u − projected axis u| at the box's centre row (px).
     pub box_axis_offset_median_px: f64,
     /// Median |depth − true range| at the box's axis pixel, where depth is valid (m).
@@ -93,7 +93,7 @@ pub fn check(run_dir: &Path) -> anyhow::Result<Realism> {
         ground_normal_median_deg: median,
         ground_normal_p95_deg: p95,
         truth_boxes: boxes.len(),
-        boxes_on_axis: on_axis as f64 / boxes.len().max(1) as f64,
+        boxes_in_silhouette: on_axis as f64 / boxes.len().max(1) as f64,
         box_axis_offset_median_px: quantile(&offsets, 0.5),
         box_depth_error_median_m: quantile(&depths, 0.5),
     })
@@ -186,9 +186,13 @@ fn ground_errors(
     let options = GroundFitOptions::default();
     let mut looked = 0;
     let mut errors = Vec::new();
-    for &t in keyframe_ns {
-        // The frame nearest the keyframe.
-        let Some((&stamp, color)) = nearest(&colors, t) else {
+    // The frame nearest each keyframe, each frame once.
+    let stamps: std::collections::BTreeSet<u64> = keyframe_ns
+        .iter()
+        .filter_map(|&t| nearest(&colors, t).map(|(s, _)| *s))
+        .collect();
+    for stamp in stamps {
+        let Some(color) = colors.get(&stamp) else {
             continue;
         };
         let (Some(depth), Some(body)) = (depths.get(&stamp), poses.get(&stamp)) else {
@@ -278,7 +282,65 @@ fn box_checks(
     Ok(out)
 }
 
-/// Where the stalk's axis crosses the box's centre row, and the depth there.
+/// The axis pixel on image row `v`, that axis point's range, from 400 samples
+/// up the axis; `None` for a row the axis does not reach.
+fn axis_at_row(
+    stem: &crate::sim::scene::Stem,
+    scene: &Scene,
+    t: f64,
+    cam_from_world: &SE3,
+    k: &Intrinsics,
+    v: f64,
+) -> Option<(Vector2<f64>, f64)> {
+    let steps = 400;
+    let mut best: Option<(f64, Vector2<f64>, f64)> = None;
+    for i in 0..=steps {
+        let h = stem.height_m * i as f64 / steps as f64;
+        let p = cam_from_world.transform_point(&stem.point_at(&scene.wind, t, h));
+        let Some(px) = k.project(&p) else { continue };
+        let gap = (px.y - v).abs();
+        if best.as_ref().is_none_or(|b| gap < b.0) {
+            best = Some((gap, px, p.norm()));
+        }
+    }
+    best.filter(|b| b.0 <= 2.0).map(|b| (b.1, b.2))
+}
+
+/// The image bounding box [u0, v0, u1, v1] of the stalk's true surface (a
+/// cylinder tapering from its diameter to 0.6 of it at the top, as rendered),
+/// clipped to the image.
+fn projected_bounds(
+    stem: &crate::sim::scene::Stem,
+    scene: &Scene,
+    t: f64,
+    cam_from_world: &SE3,
+    k: &Intrinsics,
+) -> Option<[f64; 4]> {
+    let axis = stem.axis_at(&scene.wind, t);
+    let side = axis.cross(&Vector3::z()).try_normalize(1e-9).unwrap_or(Vector3::x());
+    let other = axis.cross(&side);
+    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    for i in 0..=100 {
+        // From 1 cm below the mean ground (soil relief) to the top.
+        let h = -0.01 + (stem.height_m + 0.01) * i as f64 / 100.0;
+        let r = 0.5 * stem.diameter_m * (1.0 - 0.4 * h.max(0.0) / stem.height_m);
+        for j in 0..24 {
+            let a = std::f64::consts::TAU * j as f64 / 24.0;
+            let p = stem.ground_point + axis * h + (side * a.cos() + other * a.sin()) * r;
+            let Some(px) = k.project(&cam_from_world.transform_point(&p)) else {
+                continue;
+            };
+            b = [b[0].min(px.x), b[1].min(px.y), b[2].max(px.x), b[3].max(px.y)];
+        }
+    }
+    let (w, h) = (f64::from(k.width), f64::from(k.height));
+    let clipped = [b[0].max(0.0), b[1].max(0.0), b[2].min(w), b[3].min(h)];
+    (clipped[0] < clipped[2] && clipped[1] < clipped[3]).then_some(clipped)
+}
+
+/// Whether the box lies inside the bounding box of the stalk's projected true
+/// surface (2 px of slack for facets and rounding), the box centre's offset
+/// from the axis on its centre row, and the depth error on the axis there.
 fn check_box(
     d: &cdr::Detection2D,
     stem: &crate::sim::scene::Stem,
@@ -291,30 +353,24 @@ fn check_box(
     let cam_from_world = world_from_cam.inverse();
     let (cu, cv) = (d.center[0], d.center[1]);
     let (half_w, half_h) = (d.size[0] * 0.5, d.size[1] * 0.5);
-    // Walk up the axis to the height whose projection is on the box's centre row.
-    let mut best: Option<(f64, Vector2<f64>, f64)> = None;
-    let steps = 200;
-    for i in 0..=steps {
-        let h = stem.height_m * i as f64 / steps as f64;
-        let p = cam_from_world.transform_point(&stem.point_at(&scene.wind, t, h));
-        let Some(px) = k.project(&p) else { continue };
-        let gap = (px.y - cv).abs();
-        if best.as_ref().is_none_or(|b| gap < b.0) {
-            best = Some((gap, px, p.norm()));
-        }
-    }
-    let Some((_, px, range)) = best else {
+    let slack = 2.0;
+    let inside = projected_bounds(stem, scene, t, &cam_from_world, k).is_some_and(|b| {
+        cu - half_w >= b[0] - slack
+            && cv - half_h >= b[1] - slack
+            && cu + half_w <= b[2] + slack
+            && cv + half_h <= b[3] + slack
+    });
+    let Some((px, range)) = axis_at_row(stem, scene, t, &cam_from_world, k, cv) else {
         return BoxCheck {
             on_axis: false,
             offset_px: f64::INFINITY,
             depth_error_m: None,
         };
     };
-    let on_axis = (px.x - cu).abs() <= half_w + 1.0 && (px.y - cv).abs() <= half_h;
     let (u, v) = (px.x.round(), px.y.round());
     let depth_error_m = if u >= 0.0 && v >= 0.0 && u < k.width as f64 && v < k.height as f64 {
         let z = f64::from(depth[v as usize * k.width as usize + u as usize]) * 1e-3;
-        // Depth is z, not range: compare z with the axis point's z minus the
+        // Depth is z, not range: compare with the axis point's z less the
         // stalk's radius (the surface faces the camera).
         let ray = k.ray(&Vector2::new(px.x, px.y));
         let true_z = range / ray.norm() - stem.diameter_m * 0.5;
@@ -323,7 +379,7 @@ fn check_box(
         None
     };
     BoxCheck {
-        on_axis,
+        on_axis: inside,
         offset_px: (px.x - cu).abs(),
         depth_error_m,
     }
