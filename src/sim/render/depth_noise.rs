@@ -49,6 +49,7 @@ pub(super) fn depth_image(input: &DepthInput, d: &DepthParams, seed: u64) -> Vec
     let p_thin = (d.thin_hole_probability * 65536.0) as u64;
     let p_drop = (d.dropout_probability * 65536.0) as u64;
     let mut out = vec![0u16; w * h];
+    let seed_mixed = mix64(seed ^ 0x0de9);
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
@@ -56,7 +57,7 @@ pub(super) fn depth_image(input: &DepthInput, d: &DepthParams, seed: u64) -> Vec
             if !zt.is_finite() {
                 continue;
             }
-            let hash = hash3(seed, i as u64, 0x0de9, 0);
+            let hash = mix64(seed_mixed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
             let holes = mix64(hash);
             if edge[i] && (holes & 0xffff) < p_edge {
                 continue;

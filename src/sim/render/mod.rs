@@ -268,7 +268,7 @@ impl RenderScene {
                 let d = d00 + du * x as f64 + dv * y as f64;
                 let df = Vector3::new(d.x as f32, d.y as f32, d.z as f32);
                 let len = df.norm();
-                let zp = g.z[i];
+                let zp = g.depth(i);
                 let zs = soil_z[i];
                 let mut colour = None;
                 let mut z = zp;

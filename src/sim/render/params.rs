@@ -29,7 +29,7 @@ pub struct RenderParams {
     /// buffer). Default 2 per side.
     pub background_rows: u32,
     /// Plants farther than this from the camera are not drawn; fog hides the cut
-    /// (m). Default 12 m.
+    /// (m). Default 10 m.
     pub max_distance_m: f64,
     pub leaves: LeafLook,
     pub weeds: WeedLook,
@@ -55,7 +55,7 @@ pub struct LeafLook {
     pub sway_deg: f64,
     /// Colour variation between leaves (fraction). Default 0.12.
     pub colour_variation: f64,
-    /// Plants farther than this from the camera use half as many leaf segments (m).
+    /// Plants farther than this from the camera use a third of the leaf segments (m).
     /// Default 2.5 m.
     pub lod_distance_m: f64,
 }
@@ -155,7 +155,7 @@ impl Default for RenderParams {
         RenderParams {
             growth_stage: 8,
             background_rows: 2,
-            max_distance_m: 12.0,
+            max_distance_m: 10.0,
             leaves: LeafLook {
                 length_scale: 1.0,
                 width_ratio: 0.1,

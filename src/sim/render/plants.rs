@@ -191,7 +191,7 @@ impl Meshes {
         part.coarse = part.tris;
     }
 
-    /// Appends a ribbon's vertices and triangles (full and every-other-ring coarse).
+    /// Appends a ribbon's vertices and triangles (full, and coarse on every third ring).
     fn ribbon(&mut self, part: &mut Part, r: &Ribbon) {
         let out = (r.out - r.up * r.out.dot(&r.up))
             .try_normalize(1e-9)
@@ -246,7 +246,7 @@ impl Meshes {
         let coarse_first = self.tris.len() as u32;
         let mut i = 0;
         while (i as usize) < m {
-            let j = (i + 2).min(m as u32);
+            let j = (i + 3).min(m as u32);
             quad(&mut self.tris, i, j);
             i = j;
         }

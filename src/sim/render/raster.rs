@@ -19,8 +19,8 @@ pub(super) const NEAR_M: f32 = 0.02;
 pub(super) struct GBuffer {
     pub width: usize,
     pub height: usize,
-    /// Camera depth (m), +∞ where nothing was drawn.
-    pub z: Vec<f32>,
+    /// Inverse camera depth (1/m), 0 where nothing was drawn.
+    pub inv_z: Vec<f32>,
     /// The winning triangle's index in the frame's triangle list, or [`NONE`].
     pub tri: Vec<u32>,
     /// Barycentrics (b1, b2) of the winner's vertices 1 and 2 (b0 = 1 − b1 − b2).
@@ -41,10 +41,16 @@ impl GBuffer {
         GBuffer {
             width,
             height,
-            z: vec![f32::INFINITY; width * height],
+            inv_z: vec![0.0; width * height],
             tri: vec![NONE; width * height],
             bary: vec![[0.0; 2]; width * height],
         }
+    }
+
+    /// The camera depth (m) at pixel index i, +∞ where nothing was drawn.
+    #[inline]
+    pub fn depth(&self, i: usize) -> f32 {
+        1.0 / self.inv_z[i]
     }
 
     /// Draws the triangle `id` with camera-frame vertices `v`.
@@ -113,13 +119,16 @@ impl GBuffer {
             return;
         }
         let (x1, y1) = (x1 as usize, y1 as usize);
-        let inv_area = 1.0 / area;
-        // Edge function k is opposite vertex k: e_k(p) = A_k·x + B_k·y + C_k,
-        // normalised so that it is vertex k's screen barycentric.
+        // Edge function k is opposite vertex k: E_k(p) = A_k·x + (B_k·y + C_k),
+        // unnormalised and oriented by the sign of the area: the two triangles
+        // sharing an edge compute exactly opposite values on it, so no pixel
+        // centre falls between them. E_k / |area| is vertex k's barycentric.
+        let sign = area.signum();
+        let inv_area = 1.0 / area.abs();
         let edge = |a: [f32; 2], b: [f32; 2]| {
-            let ea = (a[1] - b[1]) * inv_area;
-            let eb = (b[0] - a[0]) * inv_area;
-            let ec = (a[0] * b[1] - a[1] * b[0]) * inv_area;
+            let ea = sign * (a[1] - b[1]);
+            let eb = sign * (b[0] - a[0]);
+            let ec = sign * (a[0] * b[1] - a[1] * b[0]);
             (ea, eb, ec)
         };
         let e = [edge(s[1], s[2]), edge(s[2], s[0]), edge(s[0], s[1])];
@@ -128,29 +137,47 @@ impl GBuffer {
         let width = self.width;
         for y in y0..=y1 {
             let py = y as f32 + 0.5;
-            let px0 = x0 as f32 + 0.5;
-            let mut l = [0, 1, 2].map(|k| e[k].0 * px0 + e[k].1 * py + e[k].2);
-            let mut entered = false;
+            // The span of pixel centres inside all three edges on this row.
+            let (mut lo, mut hi) = (x0 as f32 + 0.5, x1 as f32 + 0.5);
+            for ek in &e {
+                let rest = ek.1 * py + ek.2;
+                if ek.0 > 0.0 {
+                    lo = lo.max(-rest / ek.0);
+                } else if ek.0 < 0.0 {
+                    hi = hi.min(-rest / ek.0);
+                } else if rest < 0.0 {
+                    hi = lo - 1.0;
+                }
+            }
+            if hi < lo {
+                continue;
+            }
+            // One pixel of slack each side; the edge test below decides.
+            let xs = ((lo - 0.5).floor() as isize - 1).max(x0 as isize) as usize;
+            let xe = (((hi - 0.5).ceil() as isize + 1).min(x1 as isize)).max(xs as isize - 1);
+            if (xe as isize) < xs as isize {
+                continue;
+            }
+            let xe = xe as usize;
+            let rest = [0, 1, 2].map(|k| e[k].1 * py + e[k].2);
             let row = y * width;
-            for x in x0..=x1 {
+            for x in xs..=xe {
+                let px = x as f32 + 0.5;
+                let l = [0, 1, 2].map(|k| e[k].0 * px + rest[k]);
                 if l[0] >= 0.0 && l[1] >= 0.0 && l[2] >= 0.0 {
-                    entered = true;
+                    let l = l.map(|v| v * inv_area);
+                    // Compare inverse depths: no division unless the pixel wins.
                     let ww = l[0] * w[0] + l[1] * w[1] + l[2] * w[2];
-                    let z = 1.0 / ww;
                     let idx = row + x;
-                    if z < self.z[idx] && z >= NEAR_M {
-                        self.z[idx] = z;
+                    if ww > self.inv_z[idx] && ww <= 1.0 / NEAR_M {
+                        self.inv_z[idx] = ww;
                         self.tri[idx] = id;
+                        let z = 1.0 / ww;
                         let b1 = (l[0] * aw[0][0] + l[1] * aw[1][0] + l[2] * aw[2][0]) * z;
                         let b2 = (l[0] * aw[0][1] + l[1] * aw[1][1] + l[2] * aw[2][1]) * z;
                         self.bary[idx] = [b1, b2];
                     }
-                } else if entered {
-                    break;
                 }
-                l[0] += e[0].0;
-                l[1] += e[1].0;
-                l[2] += e[2].0;
             }
         }
     }
@@ -183,11 +210,9 @@ mod tests {
         g.draw(&proj(), &[a, c, d], 1);
         let filled = g.tri.iter().filter(|&&t| t != NONE).count();
         assert_eq!(filled, 400);
-        assert!(g
-            .z
-            .iter()
-            .filter(|z| z.is_finite())
-            .all(|&z| (z - 1.0).abs() < 1e-6));
+        assert!((0..g.tri.len())
+            .filter(|&i| g.tri[i] != NONE)
+            .all(|i| (g.depth(i) - 1.0).abs() < 1e-6));
     }
 
     #[test]
@@ -203,7 +228,7 @@ mod tests {
         let b0 = 1.0 - b1 - b2;
         let p = [0, 1, 2].map(|i| b0 * tilted[0][i] + b1 * tilted[1][i] + b2 * tilted[2][i]);
         // The interpolated point lies on the pixel's ray at the stored depth.
-        assert!((p[2] - g.z[k]).abs() < 1e-4);
+        assert!((p[2] - g.depth(k)).abs() < 1e-4);
         assert!((100.0 * p[0] / p[2] + 50.0 - 50.5).abs() < 1e-3);
     }
 
@@ -216,6 +241,6 @@ mod tests {
             7,
         );
         assert!(g.tri.iter().any(|&t| t == 7));
-        assert!(g.z.iter().all(|&z| !(z < NEAR_M)));
+        assert!((0..g.tri.len()).all(|i| !(g.depth(i) < NEAR_M)));
     }
 }
