@@ -359,6 +359,7 @@ impl RenderParams {
 }
 
 #[cfg(test)]
+#[allow(clippy::field_reassign_with_default)]
 mod tests {
     use super::*;
 

@@ -556,6 +556,7 @@ fn vertex(p: &Vector3<f64>, n: &Vector3<f64>, uv: [f32; 2]) -> Vertex {
 }
 
 #[cfg(test)]
+#[allow(clippy::field_reassign_with_default)]
 mod tests {
     use super::*;
     use crate::sim::Scenario;
@@ -577,7 +578,7 @@ mod tests {
                 .iter()
                 .find(|pl| m.parts[pl.parts[0] as usize].object > 0)
                 .unwrap();
-            assert_eq!((corn.parts[1] - corn.parts[0]) as u32, stage + 3);
+            assert_eq!(corn.parts[1] - corn.parts[0], stage + 3);
             reach.push(corn.radius);
         }
         assert!(reach[1] > reach[0] * 1.3, "{reach:?}");

@@ -155,7 +155,7 @@ impl GBuffer {
             // One pixel of slack each side; the edge test below decides.
             let xs = ((lo - 0.5).floor() as isize - 1).max(x0 as isize) as usize;
             let xe = (((hi - 0.5).ceil() as isize + 1).min(x1 as isize)).max(xs as isize - 1);
-            if (xe as isize) < xs as isize {
+            if xe < xs as isize {
                 continue;
             }
             let xe = xe as usize;
@@ -240,7 +240,7 @@ mod tests {
             &[[-0.1, 0.0, -0.5], [0.1, 0.0, 1.0], [0.0, 0.2, 1.0]],
             7,
         );
-        assert!(g.tri.iter().any(|&t| t == 7));
+        assert!(g.tri.contains(&7));
         assert!((0..g.tri.len()).all(|i| !(g.depth(i) < NEAR_M)));
     }
 }

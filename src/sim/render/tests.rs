@@ -8,6 +8,9 @@ use crate::frontend::camera::mount;
 use crate::graph::SO3;
 use crate::sim::Scenario;
 
+/// A named camera pose on the rover at x.
+type Mount = (&'static str, fn(&Scene, f64) -> SE3);
+
 fn scene(preset: &str, length_m: f64, seed: u64) -> Scene {
     let mut s = Scenario::preset(preset).unwrap();
     s.run.length_m = length_m;
@@ -355,8 +358,7 @@ fn speed() {
         "RenderScene::new: {:.0} ms",
         t0.elapsed().as_secs_f64() * 1e3
     );
-    let cams: [(&str, fn(&Scene, f64) -> SE3); 3] =
-        [("front", front), ("side", side), ("back", back)];
+    let cams: [Mount; 3] = [("front", front), ("side", side), ("back", back)];
     for (name, pose) in cams {
         let n = 20;
         let t0 = std::time::Instant::now();
@@ -415,8 +417,7 @@ fn write_images() {
         let mut p = RenderParams::for_preset(preset);
         p.growth_stage = stage;
         let r = RenderScene::new(&sc, &p, 1).unwrap();
-        let cams: [(&str, fn(&Scene, f64) -> SE3); 3] =
-            [("front", front), ("side", side), ("back", back)];
+        let cams: [Mount; 3] = [("front", front), ("side", side), ("back", back)];
         for (name, pose) in cams {
             let f = r.render(&view(pose(&sc, 4.0), 0.0));
             let mut ppm = format!("P6 {} {} 255\n", f.width, f.height).into_bytes();
