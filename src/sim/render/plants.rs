@@ -191,7 +191,7 @@ impl Meshes {
         part.coarse = part.tris;
     }
 
-    /// Appends a ribbon's vertices and triangles (full and every-other-ring coarse).
+    /// Appends a ribbon's vertices and triangles (full, and coarse on every third ring).
     fn ribbon(&mut self, part: &mut Part, r: &Ribbon) {
         let out = (r.out - r.up * r.out.dot(&r.up))
             .try_normalize(1e-9)
@@ -246,7 +246,7 @@ impl Meshes {
         let coarse_first = self.tris.len() as u32;
         let mut i = 0;
         while (i as usize) < m {
-            let j = (i + 2).min(m as u32);
+            let j = (i + 3).min(m as u32);
             quad(&mut self.tris, i, j);
             i = j;
         }
@@ -556,6 +556,7 @@ fn vertex(p: &Vector3<f64>, n: &Vector3<f64>, uv: [f32; 2]) -> Vertex {
 }
 
 #[cfg(test)]
+#[allow(clippy::field_reassign_with_default)]
 mod tests {
     use super::*;
     use crate::sim::Scenario;
@@ -577,7 +578,7 @@ mod tests {
                 .iter()
                 .find(|pl| m.parts[pl.parts[0] as usize].object > 0)
                 .unwrap();
-            assert_eq!((corn.parts[1] - corn.parts[0]) as u32, stage + 3);
+            assert_eq!(corn.parts[1] - corn.parts[0], stage + 3);
             reach.push(corn.radius);
         }
         assert!(reach[1] > reach[0] * 1.3, "{reach:?}");
