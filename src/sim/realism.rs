@@ -308,7 +308,7 @@ fn axis_at_row(
 
 /// The image bounding box [u0, v0, u1, v1] of the stalk's true surface (a
 /// cylinder tapering from its diameter to 0.6 of it at the top, as rendered),
-/// clipped to the image.
+/// clipped to the image: the visible part of the stalk must lie inside it.
 fn projected_bounds(
     stem: &crate::sim::scene::Stem,
     scene: &Scene,
@@ -321,8 +321,9 @@ fn projected_bounds(
     let other = axis.cross(&side);
     let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
     for i in 0..=100 {
-        // From 1 cm below the mean ground (soil relief) to the top.
-        let h = -0.01 + (stem.height_m + 0.01) * i as f64 / 100.0;
+        // From 5 cm below the ground point, as the renderer starts the stalk so
+        // that it meets the uneven soil (feet sit ±1 cm off the mean surface).
+        let h = -0.05 + (stem.height_m + 0.05) * i as f64 / 100.0;
         let r = 0.5 * stem.diameter_m * (1.0 - 0.4 * h.max(0.0) / stem.height_m);
         for j in 0..24 {
             let a = std::f64::consts::TAU * j as f64 / 24.0;
@@ -360,10 +361,11 @@ fn check_box(
             && cu + half_w <= b[2] + slack
             && cv + half_h <= b[3] + slack
     });
+    // A centre row below the foot (the stalk into uneven soil) has no axis point.
     let Some((px, range)) = axis_at_row(stem, scene, t, &cam_from_world, k, cv) else {
         return BoxCheck {
-            on_axis: false,
-            offset_px: f64::INFINITY,
+            on_axis: inside,
+            offset_px: f64::NAN,
             depth_error_m: None,
         };
     };
