@@ -54,6 +54,10 @@ pub struct SimulateArgs {
     /// of this 1-σ (e.g. 0.03 for 3 %).
     #[arg(long, value_name = "SIGMA")]
     odometry_scale: Option<f64>,
+    /// Every camera's intrinsics: d435 (640×480, the default), d435-424x240,
+    /// or terrasentia (the real rover's rectified 832×468 camera).
+    #[arg(long, value_name = "MODEL")]
+    camera_model: Option<String>,
     /// Render the three cameras and write `RUN/bag/`, a ROS 2 bag (rosbag2
     /// folder, MCAP) with images, depth, IMU, odometry, GNSS and detections.
     #[arg(long)]
@@ -202,6 +206,13 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
     }
     if let Some(l) = args.length_m {
         scenario.set(&format!("run.length_m={l:?}"))?;
+    }
+    if let Some(model) = &args.camera_model {
+        let k = crate::graph::camera::Intrinsics::named(model).with_context(|| {
+            format!("--camera-model '{model}': expected d435, d435-424x240 or terrasentia")
+        })?;
+        let c = &mut scenario.cameras;
+        (c.front_intrinsics, c.side_intrinsics, c.back_intrinsics) = (k, k, k);
     }
     if let Some(o) = &args.offset {
         let [x, y, z] = parse_offset(o)?;

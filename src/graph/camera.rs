@@ -36,6 +36,44 @@ impl Intrinsics {
         }
     }
 
+    /// RealSense D435 colour stream at 424×240 (its 16:9 low-resolution mode,
+    /// half the 848×480 intrinsics): the small shipped rendered runs use it.
+    pub fn d435_424x240() -> Self {
+        Intrinsics {
+            fx: 307.5,
+            fy: 307.5,
+            cx: 212.0,
+            cy: 120.0,
+            width: 424,
+            height: 240,
+        }
+    }
+
+    /// The real TerraSentia under-canopy rover's rectified left camera at
+    /// 832×468, as its calibration file gives it for the rosbag files
+    /// (`data/field/terrasentia_calib/sensor_parameters.txt`, manufacturer's
+    /// intrinsics; rectified, so no distortion).
+    pub fn terrasentia_832x468() -> Self {
+        Intrinsics {
+            fx: 342.685_913_085_937_5,
+            fy: 342.685_913_085_937_5,
+            cx: 407.892_883_300_781_25,
+            cy: 221.788_528_442_382_8,
+            width: 832,
+            height: 468,
+        }
+    }
+
+    /// A named camera model: `d435` (640×480), `d435-424x240`, `terrasentia`.
+    pub fn named(name: &str) -> Option<Self> {
+        match name {
+            "d435" => Some(Intrinsics::d435_640x480()),
+            "d435-424x240" => Some(Intrinsics::d435_424x240()),
+            "terrasentia" => Some(Intrinsics::terrasentia_832x468()),
+            _ => None,
+        }
+    }
+
     pub fn matrix(&self) -> Matrix3<f64> {
         Matrix3::new(self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0)
     }
