@@ -6,6 +6,8 @@
 #    covariances) exported to rerun, CSV, GeoJSON and TUM.
 # 2. The real pose graphs in datasets/posegraph, from their own guess and from the
 #    chordal start, final costs beside GTSAM 4.3's.
+# 3. A shipped rendered run (datasets/rendered/organic, a ROS 2 bag): its topics,
+#    and the realism checks of its front depth and truth boxes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=$(scripts/build.sh)
@@ -35,4 +37,8 @@ print("%-18s %-8s %16.9f %16.9f %6d %9.3f" % (sys.argv[2], sys.argv[3], r["final
 PY
     done
 done
+echo
+echo "== a rendered run: datasets/rendered/organic/bag (ROS 2 bag of three RGB-D cameras)"
+"$bin" bag info datasets/rendered/organic/bag
+"$bin" realism datasets/rendered/*/
 echo "results written to $out/"

@@ -255,3 +255,68 @@ fn a_killed_render_leaves_no_bag_that_looks_complete() {
     assert!(!run.join("bag").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The shipped rendered runs are what `scripts/make_datasets.sh` makes, byte for
+/// byte (the windy one here: the others differ only in their flags' values).
+#[test]
+fn the_shipped_rendered_run_regenerates_byte_for_byte() {
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/rendered/windy");
+    let dir = scratch("shipped");
+    let run = dir.join("windy");
+    ok(&[
+        "simulate",
+        "--preset",
+        "windy",
+        "--seed",
+        "1",
+        "--length-m",
+        "2.5",
+        "--set",
+        "run.headland_m=0.5",
+        "--camera-model",
+        "d435-424x240",
+        "--render",
+        "--fps",
+        "1",
+        "--jpeg-quality",
+        "80",
+        "-o",
+        s(&run),
+    ]);
+    for file in [
+        "scenario.toml",
+        "truth.json",
+        "graph.json",
+        "bag/metadata.yaml",
+        "bag/bag_0.mcap",
+    ] {
+        let (a, b) = (
+            std::fs::read(shipped.join(file)).unwrap(),
+            std::fs::read(run.join(file)).unwrap(),
+        );
+        assert!(
+            a == b,
+            "datasets/rendered/windy/{file} differs: run scripts/make_datasets.sh"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every shipped run is a bag our reader decodes whole, within 5 MB.
+#[test]
+fn every_shipped_rendered_run_decodes_and_is_small() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/rendered");
+    for preset in ["conventional", "organic", "windy", "consistent"] {
+        let bag_dir = root.join(preset).join("bag");
+        let size = std::fs::metadata(bag_dir.join("bag_0.mcap")).unwrap().len();
+        assert!(size < 5_000_000, "{preset}: {size} bytes");
+        let bag = Bag::open(&bag_dir).unwrap();
+        for m in &bag.messages {
+            bag.decode(m).unwrap().unwrap();
+        }
+        assert!(
+            bag.topics().contains_key("/truth/side/detections"),
+            "{preset}"
+        );
+    }
+}

@@ -54,6 +54,11 @@ pub struct SimulateArgs {
     /// of this 1-σ (e.g. 0.03 for 3 %).
     #[arg(long, value_name = "SIGMA")]
     odometry_scale: Option<f64>,
+    /// Start the joint solve from the pose-graph solution of the odometry, the
+    /// prior and GNSS (stalks and planes placed from it); the paper's estimate
+    /// keeps the raw odometry chain.
+    #[arg(long)]
+    pose_graph_start: bool,
     /// Every camera's intrinsics: d435 (640×480, the default), d435-424x240,
     /// or terrasentia (the real rover's rectified 832×468 camera).
     #[arg(long, value_name = "MODEL")]
@@ -228,6 +233,7 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
         segment_m: args.segment_m,
         refine_extrinsics: args.refine_extrinsics,
         odometry_scale_sigma: args.odometry_scale,
+        pose_graph_start: args.pose_graph_start,
         sfm_estimator: match args.sfm_estimator {
             SfmArg::Ransac => SfmEstimator::Ransac,
             SfmArg::L1 => convex(DataTerm::L1),

@@ -57,6 +57,12 @@ pub struct BuilderOptions {
     pub refine_extrinsics: bool,
     /// 1-σ of that prior (ω rad, ρ m).
     pub extrinsic_sigmas: [f64; 6],
+    /// Start the joint solve from the trajectory that the odometry, the prior and
+    /// the GNSS fixes alone give (a pose-graph solve, [`pose_graph_start`]), with
+    /// the stalks and planes placed from it by the paper's estimator; false
+    /// starts from the raw odometry chain. The paper's own estimate
+    /// (`--config paper`) always uses the raw chain.
+    pub pose_graph_start: bool,
 }
 
 /// The odometry's scale error, when it is a variable.
@@ -91,6 +97,7 @@ impl Default for BuilderOptions {
             odometry_scale_sigma: None,
             refine_extrinsics: false,
             extrinsic_sigmas: [0.01; 6],
+            pose_graph_start: false,
         }
     }
 }
@@ -106,6 +113,8 @@ pub struct BuildReport {
     pub sfm_estimates: usize,
     pub sfm_small_translation: usize,
     pub sfm_no_consensus: usize,
+    /// The joint solve starts from the pose-graph solution.
+    pub pose_graph_start: bool,
 }
 
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -587,7 +596,27 @@ pub fn build_graph(
     }
 
     // Initial values from the paper's estimate.
-    let paper = initializer::paper_estimate(&file)?;
+    let start = if options.pose_graph_start {
+        pose_graph_start(&file, &poses, &m.gnss)?
+    } else {
+        None
+    };
+    report.pose_graph_start = start.is_some();
+    if let Some(values) = &start {
+        // The odometry's scale as the pose graph found it.
+        for (k, v) in values.iter().filter(|(k, _)| k.letter() == 'k') {
+            file.insert(k, v);
+        }
+    }
+    let paper = match &start {
+        Some(values) => {
+            let start_poses: BTreeMap<Key, SE3> = (0..poses.len())
+                .filter_map(|i| values.get(X(i as u64)).map(|p| (x(i), *p)))
+                .collect();
+            initializer::paper_estimate_from(&file, start_poses)?
+        }
+        None => initializer::paper_estimate(&file)?,
+    };
     add_relations_and_values(
         &mut file,
         &paper,
@@ -604,6 +633,58 @@ pub fn build_graph(
     file.check("the built graph")
         .map_err(|e| BuildError::Graph(e.to_string()))?;
     Ok((file, report))
+}
+
+/// The trajectory the motion factors alone give: odometry (and its scale
+/// variable), the first-pose prior and GNSS, solved by LM from the odometry
+/// chain moved onto the fixes ([`initializer::align_to_gnss`], which removes the
+/// chain's gross scale and heading error so the solve starts in the right basin).
+/// A long row drifts by metres before its far headland's fixes; starting the
+/// joint solve from this instead of the raw chain spares it that long-range
+/// correction. `None` without GNSS fixes (nothing to add to the chain).
+fn pose_graph_start(
+    file: &GraphFile,
+    chain: &[SE3],
+    gnss: &[crate::frontend::observations::GnssFix],
+) -> Result<Option<crate::graph::Values>, BuildError> {
+    if gnss.is_empty() {
+        return Ok(None);
+    }
+    let motion = [
+        FactorKind::Odometry,
+        FactorKind::PosePrior,
+        FactorKind::Gnss,
+        FactorKind::OdometryScale,
+    ];
+    let selection = crate::graph::io::GraphSelection {
+        disabled: FactorKind::ALL
+            .into_iter()
+            .filter(|k| !motion.contains(k))
+            .collect(),
+        kernels: Vec::new(),
+    };
+    let graph = file
+        .to_graph(&selection)
+        .map_err(|e| BuildError::Graph(e.to_string()))?;
+    let fixes: Vec<(usize, Vector3<f64>)> = gnss.iter().map(|f| (f.keyframe, f.position)).collect();
+    let guess = initializer::align_to_gnss(chain, &fixes, 5.0).unwrap_or_else(|| chain.to_vec());
+    let mut initial = crate::graph::Values::new();
+    for (i, pose) in guess.iter().enumerate() {
+        initial.insert_value(X(i as u64).key(), Value::SE3(*pose));
+    }
+    if let Ok(values) = file.values() {
+        for (k, v) in values.iter().filter(|(k, _)| k.letter() == 'k') {
+            initial.insert_value(k, *v);
+        }
+    }
+    let solution = crate::solvers::optimize(
+        &graph,
+        &initial,
+        &std::collections::BTreeSet::new(),
+        &crate::solvers::SolverOptions::default(),
+    )
+    .map_err(|e| BuildError::Graph(format!("the pose-graph start: {e}")))?;
+    Ok(Some(solution.values))
 }
 
 /// Puts camera c's `e<c>` key second in each of its factors, with its calibrated

@@ -15,7 +15,7 @@ use std::collections::BTreeMap;
 use nalgebra::Vector3;
 
 use crate::graph::io::{GraphFile, Measurement};
-use crate::graph::{FactorKind, Key, Plane3, Unit3, SE3};
+use crate::graph::{FactorKind, Key, Plane3, Unit3, SE3, SO3};
 
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum InitError {
@@ -217,7 +217,15 @@ pub fn corn_normal(ground_normal: &Vector3<f64>, line: &Vector3<f64>) -> Option<
 
 /// The paper's estimate from a graph file.
 pub fn paper_estimate(file: &GraphFile) -> Result<PaperEstimate, InitError> {
-    let poses = odometry_poses(file)?;
+    paper_estimate_from(file, odometry_poses(file)?)
+}
+
+/// The paper's estimate with the keyframe poses given (e.g. the odometry chain
+/// aligned to GNSS, [`align_to_gnss`]).
+pub fn paper_estimate_from(
+    file: &GraphFile,
+    poses: BTreeMap<Key, SE3>,
+) -> Result<PaperEstimate, InitError> {
     let FrameObservations {
         ground: ground_obs,
         lines,
@@ -345,4 +353,108 @@ pub fn paper_estimate(file: &GraphFile) -> Result<PaperEstimate, InitError> {
         corn,
         stalks,
     })
+}
+
+/// The odometry chain moved onto the GNSS fixes by the 2-D similarity (scale,
+/// heading, shift; Umeyama 1991 in the plane) that best maps the chain's
+/// positions at the fixes onto them, the height shifted by the mean residual.
+/// The odometry's scale error and heading drift are what a long row accumulates
+/// (DESIGN: 1–2 % of distance), and headland fixes at both ends pin both; with
+/// fixes spanning less than `min_span_m` (one headland) the chain is kept.
+/// `fixes` are (keyframe index, world position).
+pub fn align_to_gnss(
+    poses: &[SE3],
+    fixes: &[(usize, Vector3<f64>)],
+    min_span_m: f64,
+) -> Option<Vec<SE3>> {
+    let pairs: Vec<(Vector3<f64>, Vector3<f64>)> = fixes
+        .iter()
+        .filter_map(|(k, g)| poses.get(*k).map(|p| (p.translation, *g)))
+        .collect();
+    if pairs.len() < 3 {
+        return None;
+    }
+    let n = pairs.len() as f64;
+    let p_mean = pairs.iter().map(|(p, _)| p).sum::<Vector3<f64>>() / n;
+    let g_mean = pairs.iter().map(|(_, g)| g).sum::<Vector3<f64>>() / n;
+    let span = pairs
+        .iter()
+        .map(|(_, g)| (g - g_mean).xy().norm())
+        .fold(0.0, f64::max);
+    if !(2.0 * span >= min_span_m) {
+        return None;
+    }
+    let (mut a, mut b, mut norm) = (0.0, 0.0, 0.0);
+    for (p, g) in &pairs {
+        let (p, g) = ((p - p_mean).xy(), (g - g_mean).xy());
+        a += p.dot(&g);
+        b += p.x * g.y - p.y * g.x;
+        norm += p.norm_squared();
+    }
+    if !(norm > 0.0) {
+        return None;
+    }
+    let theta = b.atan2(a);
+    let scale = (a * a + b * b).sqrt() / norm;
+    let turn = SO3::exp(&Vector3::new(0.0, 0.0, theta));
+    let mut shift = g_mean - turn.act(&p_mean) * scale;
+    shift.z = pairs
+        .iter()
+        .map(|(p, g)| g.z - (turn.act(p) * scale).z)
+        .sum::<f64>()
+        / n;
+    if !(scale.is_finite() && shift.iter().all(|v| v.is_finite())) {
+        return None;
+    }
+    Some(
+        poses
+            .iter()
+            .map(|x| {
+                SE3::new(
+                    turn.compose(&x.rotation),
+                    turn.act(&x.translation) * scale + shift,
+                )
+            })
+            .collect(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chain off by a known scale, heading and shift is put back exactly.
+    #[test]
+    fn align_to_gnss_undoes_a_similarity() {
+        let truth: Vec<SE3> = (0..200)
+            .map(|i| {
+                let x = i as f64 * 0.1;
+                SE3::new(
+                    SO3::exp(&Vector3::new(0.0, 0.0, 0.02 * (x * 0.3).sin())),
+                    Vector3::new(x, 0.3 * (x * 0.2).sin(), 0.01 * x),
+                )
+            })
+            .collect();
+        let turn = SO3::exp(&Vector3::new(0.0, 0.0, 0.05));
+        let drifted: Vec<SE3> = truth
+            .iter()
+            .map(|p| {
+                SE3::new(
+                    turn.compose(&p.rotation),
+                    turn.act(&p.translation) * 1.02 + Vector3::new(0.4, -0.2, 0.1),
+                )
+            })
+            .collect();
+        let fixes: Vec<(usize, Vector3<f64>)> = [0, 5, 10, 190, 195, 199]
+            .iter()
+            .map(|&k| (k, truth[k].translation))
+            .collect();
+        let aligned = align_to_gnss(&drifted, &fixes, 5.0).unwrap();
+        for (a, t) in aligned.iter().zip(&truth) {
+            assert!((a.translation - t.translation).norm() < 1e-9);
+            assert!(SO3::log(&a.rotation.inverse().compose(&t.rotation)).norm() < 1e-9);
+        }
+        // Fixes at one end only pin nothing along the row: the chain is kept.
+        assert!(align_to_gnss(&drifted, &fixes[..3], 5.0).is_none());
+    }
 }

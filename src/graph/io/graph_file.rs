@@ -260,12 +260,14 @@ impl GraphFile {
         super::write_atomically(path, text.as_bytes())
     }
 
+    /// Adds `key`'s value, or replaces the one it has.
     pub fn insert(&mut self, key: Key, value: &Value) {
         if let Some(value) = ValueRecord::from_value(value) {
-            self.variables.push(VariableRecord {
-                key: key.to_string(),
-                value,
-            });
+            let key = key.to_string();
+            match self.variables.iter_mut().find(|v| v.key == key) {
+                Some(existing) => existing.value = value,
+                None => self.variables.push(VariableRecord { key, value }),
+            }
         }
     }
 
