@@ -317,9 +317,17 @@ fn projected_bounds(
     k: &Intrinsics,
 ) -> Option<[f64; 4]> {
     let axis = stem.axis_at(&scene.wind, t);
-    let side = axis.cross(&Vector3::z()).try_normalize(1e-9).unwrap_or(Vector3::x());
+    let side = axis
+        .cross(&Vector3::z())
+        .try_normalize(1e-9)
+        .unwrap_or(Vector3::x());
     let other = axis.cross(&side);
-    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    let mut b = [
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    ];
     for i in 0..=100 {
         // From 5 cm below the ground point, as the renderer starts the stalk so
         // that it meets the uneven soil (feet sit ±1 cm off the mean surface).
@@ -331,7 +339,12 @@ fn projected_bounds(
             let Some(px) = k.project(&cam_from_world.transform_point(&p)) else {
                 continue;
             };
-            b = [b[0].min(px.x), b[1].min(px.y), b[2].max(px.x), b[3].max(px.y)];
+            b = [
+                b[0].min(px.x),
+                b[1].min(px.y),
+                b[2].max(px.x),
+                b[3].max(px.y),
+            ];
         }
     }
     let (w, h) = (f64::from(k.width), f64::from(k.height));

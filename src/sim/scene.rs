@@ -53,6 +53,20 @@ impl Ground {
         )
     }
 
+    /// [`Ground::height`] and [`Ground::gradient`] together, from one pair of
+    /// sin_cos (the same values bit for bit; half the trigonometry).
+    pub fn height_and_gradient(&self, x: f64, y: f64) -> (f64, Vector2<f64>) {
+        let (k, a) = (self.undulation_wavenumber, self.undulation_amplitude_m);
+        let (sx, cx) = (k * x + self.phase_x).sin_cos();
+        let (sy, cy) = (k * y + self.phase_y).sin_cos();
+        let height = self.slope.x * x + self.slope.y * y + a * sx * cy;
+        let gradient = Vector2::new(
+            self.slope.x + a * k * cx * cy,
+            self.slope.y - a * k * sx * sy,
+        );
+        (height, gradient)
+    }
+
     /// The unit normal at (x, y), pointing up.
     pub fn normal(&self, x: f64, y: f64) -> Vector3<f64> {
         let g = self.gradient(x, y);

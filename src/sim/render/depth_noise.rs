@@ -51,6 +51,8 @@ pub(super) fn depth_image(input: &DepthInput, d: &DepthParams, seed: u64) -> Vec
     let mut out = vec![0u16; w * h];
     let seed_mixed = mix64(seed ^ 0x0de9);
     for y in 0..h {
+        // The 3×3 thin-surface block's hash, kept while x stays in one block.
+        let mut block: Option<(usize, u64)> = None;
         for x in 0..w {
             let i = y * w + x;
             let zt = f64::from(z[i]);
@@ -63,8 +65,16 @@ pub(super) fn depth_image(input: &DepthInput, d: &DepthParams, seed: u64) -> Vec
                 continue;
             }
             if input.thin[i] {
-                let block = hash3(seed, (x / 3) as u64, (y / 3) as u64, 0x7415);
-                if (block & 0xffff) < p_thin {
+                let bx = x / 3;
+                let b = match block {
+                    Some((cached, b)) if cached == bx => b,
+                    _ => {
+                        let b = hash3(seed, bx as u64, (y / 3) as u64, 0x7415);
+                        block = Some((bx, b));
+                        b
+                    }
+                };
+                if (b & 0xffff) < p_thin {
                     continue;
                 }
             }
@@ -106,46 +116,21 @@ fn edge_band(input: &DepthInput, d: &DepthParams) -> Vec<bool> {
     if r == 0 {
         return mark;
     }
-    // Separable dilation by r: rows, then columns.
+    // Separable dilation by r: rows (a run of 2r + 1 around each mark), then
+    // columns (each row ORs the r rows above and below it; row-wise for the cache).
     let mut rows = vec![false; w * h];
     for y in 0..h {
-        let mut last: Option<usize> = None;
-        for x in 0..w {
-            if mark[y * w + x] {
-                last = Some(x);
-            }
-            if last.is_some_and(|l| x - l <= r) {
-                rows[y * w + x] = true;
-            }
-        }
-        let mut next: Option<usize> = None;
-        for x in (0..w).rev() {
-            if mark[y * w + x] {
-                next = Some(x);
-            }
-            if next.is_some_and(|n| n - x <= r) {
-                rows[y * w + x] = true;
-            }
+        let (src, dst) = (&mark[y * w..(y + 1) * w], &mut rows[y * w..(y + 1) * w]);
+        for (x, _) in src.iter().enumerate().filter(|(_, &m)| m) {
+            dst[x.saturating_sub(r)..(x + r + 1).min(w)].fill(true);
         }
     }
-    let mut out = rows.clone();
-    for x in 0..w {
-        let mut last: Option<usize> = None;
-        for y in 0..h {
-            if rows[y * w + x] {
-                last = Some(y);
-            }
-            if last.is_some_and(|l| y - l <= r) {
-                out[y * w + x] = true;
-            }
-        }
-        let mut next: Option<usize> = None;
-        for y in (0..h).rev() {
-            if rows[y * w + x] {
-                next = Some(y);
-            }
-            if next.is_some_and(|n| n - y <= r) {
-                out[y * w + x] = true;
+    let mut out = vec![false; w * h];
+    for y in 0..h {
+        let dst = &mut out[y * w..(y + 1) * w];
+        for yy in y.saturating_sub(r)..(y + r + 1).min(h) {
+            for (o, &v) in dst.iter_mut().zip(&rows[yy * w..(yy + 1) * w]) {
+                *o |= v;
             }
         }
     }

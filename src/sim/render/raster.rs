@@ -12,6 +12,8 @@
 /// No triangle in this pixel.
 pub(super) const NONE: u32 = u32::MAX;
 
+use super::shading::{ceil32, floor32};
+
 /// Surfaces nearer than this are clipped (m).
 pub(super) const NEAR_M: f32 = 0.02;
 
@@ -111,10 +113,10 @@ impl GBuffer {
             return;
         }
         // Pixels whose centres can lie inside: centre i + 0.5 ∈ [min, max].
-        let x0 = (min_x - 0.5).ceil().max(0.0) as usize;
-        let x1 = ((max_x - 0.5).floor().min(wf - 1.0)) as isize;
-        let y0 = (min_y - 0.5).ceil().max(0.0) as usize;
-        let y1 = ((max_y - 0.5).floor().min(hf - 1.0)) as isize;
+        let x0 = ceil32(min_x - 0.5).max(0.0) as usize;
+        let x1 = (floor32(max_x - 0.5).min(wf - 1.0)) as isize;
+        let y0 = ceil32(min_y - 0.5).max(0.0) as usize;
+        let y1 = (floor32(max_y - 0.5).min(hf - 1.0)) as isize;
         if x1 < x0 as isize || y1 < y0 as isize {
             return;
         }
@@ -153,8 +155,8 @@ impl GBuffer {
                 continue;
             }
             // One pixel of slack each side; the edge test below decides.
-            let xs = ((lo - 0.5).floor() as isize - 1).max(x0 as isize) as usize;
-            let xe = (((hi - 0.5).ceil() as isize + 1).min(x1 as isize)).max(xs as isize - 1);
+            let xs = (floor32(lo - 0.5) as isize - 1).max(x0 as isize) as usize;
+            let xe = ((ceil32(hi - 0.5) as isize + 1).min(x1 as isize)).max(xs as isize - 1);
             if xe < xs as isize {
                 continue;
             }

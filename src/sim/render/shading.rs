@@ -62,6 +62,44 @@ impl Rng {
     }
 }
 
+/// `x.floor()` without the libm call the baseline x86-64 target makes for it (no
+/// SSE4.1 `roundss`): truncation, then one step down for negative non-integers.
+/// Beyond 2^23 every f32 is an integer already.
+#[inline]
+pub(super) fn floor32(x: f32) -> f32 {
+    if x.abs() < 8_388_608.0 {
+        let t = x as i32 as f32;
+        if t > x {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        x
+    }
+}
+
+/// `x.ceil()`, as [`floor32`].
+#[inline]
+pub(super) fn ceil32(x: f32) -> f32 {
+    -floor32(-x)
+}
+
+/// `x.floor()` for f64, as [`floor32`] (every f64 beyond 2^52 is an integer).
+#[inline]
+pub(super) fn floor64(x: f64) -> f64 {
+    if x.abs() < 4_503_599_627_370_496.0 {
+        let t = x as i64 as f64;
+        if t > x {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        x
+    }
+}
+
 #[inline]
 fn smooth(t: f32) -> f32 {
     t * t * (3.0 - 2.0 * t)
@@ -70,7 +108,7 @@ fn smooth(t: f32) -> f32 {
 /// Value noise in [0, 1] on an integer lattice of period `period` (cells) in both
 /// axes, at lattice coordinates (x, y): tiles seamlessly.
 pub(super) fn value_noise_periodic(seed: u64, x: f32, y: f32, period: i64) -> f32 {
-    let (xf, yf) = (x.floor(), y.floor());
+    let (xf, yf) = (floor32(x), floor32(y));
     let (tx, ty) = (smooth(x - xf), smooth(y - yf));
     let (i, j) = (xf as i64, yf as i64);
     let v = |a: i64, b: i64| {
@@ -89,7 +127,7 @@ pub(super) fn value_noise_periodic(seed: u64, x: f32, y: f32, period: i64) -> f3
 /// 1-D value noise in [0, 1] (period 2^32 cells).
 #[inline]
 pub(super) fn value_noise_1d(seed: u64, x: f32) -> f32 {
-    let xf = x.floor();
+    let xf = floor32(x);
     let i = xf as i64 as u64;
     let t = smooth(x - xf);
     let a = unit(hash3(seed, i, 0, 1));
@@ -176,7 +214,7 @@ impl FleckMap {
     fn sample(&self, x: f32, y: f32) -> f32 {
         let n = FLECK_SIZE;
         let (u, v) = (x / self.texel_m - 0.5, y / self.texel_m - 0.5);
-        let (uf, vf) = (u.floor(), v.floor());
+        let (uf, vf) = (floor32(u), floor32(v));
         let (tx, ty) = (u - uf, v - vf);
         let mask = n - 1;
         let i = (uf as i64 as usize) & mask;
@@ -266,7 +304,7 @@ pub(super) fn plant_albedo(material: Material, u: f32, v: f32, seed: u32, tint: 
             // every ≈17 cm: a dark band with a paler collar just above it.
             let streak = value_noise_1d(s, u * 40.0) * 0.6 + value_noise_1d(s ^ 7, u * 130.0) * 0.4;
             // v is the node coordinate: nodes (where leaves attach) at integer v.
-            let f = v - v.floor();
+            let f = v - floor32(v);
             let node = if f < 0.05 {
                 0.62
             } else if f < 0.12 {

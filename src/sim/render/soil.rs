@@ -14,7 +14,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 
 use super::params::SoilLook;
-use super::shading::{hash3, mix64, unit, value_noise_periodic, Rng};
+use super::shading::{floor64, hash3, mix64, unit, value_noise_periodic, Rng};
 use crate::sim::scene::Ground;
 
 /// Grid pitch of the exact intersections (px).
@@ -66,13 +66,13 @@ fn solve(
     let mut t = guess.unwrap_or(0.5 * (lo + hi)).clamp(lo, hi);
     for _ in 0..40 {
         let p = c + d * t;
-        let value = p.z - ground.height(p.x, p.y);
+        let (height, g) = ground.height_and_gradient(p.x, p.y);
+        let value = p.z - height;
         if value > 0.0 {
             lo = t;
         } else {
             hi = t;
         }
-        let g = ground.gradient(p.x, p.y);
         let slope = d.z - g.x * d.x - g.y * d.y;
         let newton = t - value / slope;
         let next = if slope < 0.0 && newton > lo && newton < hi {
@@ -360,7 +360,7 @@ impl SoilTexture {
         // sizes are powers of two, so wrapping is a mask.
         let inv = 1.0 / f64::from(level.texel_m);
         let (u, v) = (x * inv - 0.5, y * inv - 0.5);
-        let (uf, vf) = (u.floor(), v.floor());
+        let (uf, vf) = (floor64(u), floor64(v));
         let (tx, ty) = ((u - uf) as f32, (v - vf) as f32);
         let mask = level.size as i64 - 1;
         let i0 = ((uf as i64) & mask) as usize;
