@@ -2,7 +2,7 @@
 //! (`compressed_image_transport`) and PNG depth behind the 12-byte config header
 //! of `compressed_depth_image_transport` (ROS 2 Humble, `codec.cpp`).
 
-use jpeg_encoder::{ColorType, Encoder};
+use jpeg_encoder::{ColorType, Encoder, SamplingFactor};
 
 /// Why an image could not be encoded.
 #[derive(Debug, thiserror::Error)]
@@ -25,12 +25,18 @@ pub const JPEG_FORMAT: &str = "rgb8; jpeg compressed bgr8";
 /// The `format` of a 16UC1 depth frame.
 pub const DEPTH_FORMAT: &str = "16UC1; compressedDepth png";
 
-/// RGB8 rows → baseline JPEG at `quality` (1–100).
+/// RGB8 rows → baseline JPEG at `quality` (1–100), chroma subsampled 4:2:0 as
+/// OpenCV's `imencode` (which `compressed_image_transport` calls) does by default;
+/// it also halves the encoding time. jpeg-encoder's `simd` feature is left off:
+/// its AVX2 path gives other bytes than the scalar one, so bags would depend on
+/// the CPU.
 pub fn jpeg(rgb: &[u8], width: u32, height: u32, quality: u8) -> Result<Vec<u8>, EncodeError> {
     check(rgb.len(), width, height, 3)?;
     let mut out = Vec::with_capacity(rgb.len() / 8);
     let (w, h) = (dimension(width)?, dimension(height)?);
-    Encoder::new(&mut out, quality.clamp(1, 100)).encode(rgb, w, h, ColorType::Rgb)?;
+    let mut encoder = Encoder::new(&mut out, quality.clamp(1, 100));
+    encoder.set_sampling_factor(SamplingFactor::F_2_2);
+    encoder.encode(rgb, w, h, ColorType::Rgb)?;
     Ok(out)
 }
 
