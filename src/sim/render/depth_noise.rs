@@ -28,10 +28,23 @@ pub(super) struct DepthInput<'a> {
     pub fx: f64,
 }
 
+/// `x.round()` (half away from zero) without the libm call: truncate, then step
+/// by the exact remainder. Beyond 2^52 every f64 is an integer already.
+#[inline]
+fn round(x: f64) -> f64 {
+    if !(x.abs() < 4_503_599_627_370_496.0) {
+        return x;
+    }
+    let t = x as i64 as f64;
+    let r = x - t;
+    // Branch-free: the remainder is a coin flip, a branch on it mispredicts.
+    t + f64::from(u8::from(r >= 0.5)) - f64::from(u8::from(r <= -0.5))
+}
+
 /// The noise-free depth in mm: 0 outside the range or where nothing was hit.
 fn quantise(z: f64, d: &DepthParams) -> u16 {
     if z.is_finite() && z >= d.min_depth_m && z <= d.max_depth_m {
-        (z * 1000.0).round().clamp(1.0, 65535.0) as u16
+        round(z * 1000.0).clamp(1.0, 65535.0) as u16
     } else {
         0
     }

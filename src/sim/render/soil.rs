@@ -341,6 +341,13 @@ impl SoilTexture {
                 data,
             });
         }
+        for level in &mut levels {
+            let mut tiled = vec![[0u8; 4]; level.data.len()];
+            for (k, t) in level.data.iter().enumerate() {
+                tiled[tiled_index(level.size, k % level.size, k / level.size)] = *t;
+            }
+            level.data = tiled;
+        }
         SoilTexture {
             levels,
             relief_m: look.relief_m as f32,
@@ -369,10 +376,10 @@ impl SoilTexture {
         let s = level.size;
         let d = &level.data;
         let (a, b, c, e) = (
-            d[j0 * s + i0],
-            d[j0 * s + i1],
-            d[j1 * s + i0],
-            d[j1 * s + i1],
+            d[tiled_index(s, i0, j0)],
+            d[tiled_index(s, i1, j0)],
+            d[tiled_index(s, i0, j1)],
+            d[tiled_index(s, i1, j1)],
         );
         let (w00, w10, w01, w11) = (
             (1.0 - tx) * (1.0 - ty),
@@ -392,6 +399,22 @@ impl SoilTexture {
             height_m: ch(3) * self.relief_m,
         }
     }
+}
+
+/// Where texel (i, j) of a level `size` texels square is stored: in 32 × 32
+/// tiles (4 KiB, one page) made of 4 × 4 blocks (64 B, one cache line), so the
+/// pixels of an image row, which cross the texture in any direction, touch few
+/// pages and lines (row-major, a step in j is a new page at the finest level).
+/// Levels under 32 texels are row-major.
+#[inline]
+fn tiled_index(size: usize, i: usize, j: usize) -> usize {
+    if size < 32 {
+        return j * size + i;
+    }
+    let tile = (j >> 5) * (size >> 5) + (i >> 5);
+    let (ti, tj) = (i & 31, j & 31);
+    let block = (tj >> 2) * 8 + (ti >> 2);
+    tile * 1024 + block * 16 + (tj & 3) * 4 + (ti & 3)
 }
 
 /// Writes `f(texel, dx, dy)` over a square of radius `r` texels about (cx, cy),
