@@ -180,68 +180,55 @@ pub fn record(
     small.sort_by_key(|m| (m.0, m.1));
 
     let times = frame_times(run, options.fps);
-    let mut next_small = 0;
-    let mut messages = 0u64;
-    for (chunk_index, chunk) in times.chunks(CHUNK_FRAMES).enumerate() {
+    let mut sink = Sink {
+        writer: &mut writer,
+        coco: coco.as_mut(),
+        small: &small,
+        next_small: 0,
+        messages: 0,
+        cameras: &cameras,
+        options,
+    };
+    let render_chunk = |chunk_index: usize| -> Vec<Result<Encoded, RecordError>> {
         let first = chunk_index * CHUNK_FRAMES;
+        let chunk = &times[first..(first + CHUNK_FRAMES).min(times.len())];
         let jobs: Vec<(usize, usize)> = (0..chunk.len())
             .flat_map(|f| (0..cameras.len()).map(move |c| (f, c)))
             .collect();
-        let encoded: Vec<Result<Encoded, RecordError>> = jobs
-            .par_iter()
+        jobs.par_iter()
             .map(|&(f, c)| {
-                let frame = first + f;
                 render_one(
                     &renderer,
                     &path,
                     &cameras[c],
-                    frame,
+                    first + f,
                     chunk[f],
                     seed,
                     options,
                 )
             })
-            .collect();
-        for (job, result) in jobs.iter().zip(encoded) {
-            let (f, c) = *job;
-            let t_ns = stamp_ns(chunk[f]);
-            while next_small < small.len() && small[next_small].0 <= t_ns {
-                let (t, _, handle, data) = &small[next_small];
-                writer.write(*handle, *t, data)?;
-                messages += 1;
-                next_small += 1;
-            }
-            let out = result?;
-            let camera = &cameras[c];
-            let info = messages::camera_info(t_ns, &camera.topics.frame_id, &camera.intrinsics);
-            writer.write(camera.handles[2], t_ns, &cdr::encode_camera_info(&info))?;
-            writer.write(camera.handles[0], t_ns, &out.color)?;
-            writer.write(camera.handles[1], t_ns, &out.depth)?;
-            messages += 3;
-            if let Some(topic) = camera.truth_topic {
-                let detections: Vec<cdr::Detection2D> = out
-                    .boxes
-                    .iter()
-                    .map(|b| {
-                        let id = b.stalk_id.to_string();
-                        messages::detection(t_ns, &camera.topics.frame_id, &b.bbox, 1.0, id)
-                    })
-                    .collect();
-                let header = messages::array_header(t_ns, &camera.topics.frame_id);
-                writer.write(topic, t_ns, &cdr::encode_detections(&header, &detections))?;
-                messages += 1;
-                if let (Some(coco), Some(jpeg)) = (coco.as_mut(), &out.coco_jpeg) {
-                    let k = &camera.intrinsics;
-                    coco.add(t_ns, k.width, k.height, jpeg, &out.boxes)
-                        .map_err(|error| RecordError::Coco {
-                            path: options.coco.clone().unwrap_or_default(),
-                            error,
-                        })?;
-                }
-            }
+            .collect()
+    };
+    // A pipeline: chunk k is written (one thread, serial) while chunk k + 1 is
+    // rendered, so the writer's zstd and I/O do not leave a core idle. The
+    // bytes written are the same, in the same order.
+    let chunks = times.len().div_ceil(CHUNK_FRAMES);
+    let mut pending: Option<(usize, Vec<Result<Encoded, RecordError>>)> = None;
+    for chunk_index in 0..=chunks {
+        let (written, rendered) = rayon::join(
+            || match pending.take() {
+                Some((k, encoded)) => sink.write_chunk(&times, k, encoded),
+                None => Ok(()),
+            },
+            || (chunk_index < chunks).then(|| render_chunk(chunk_index)),
+        );
+        written?;
+        if chunk_index > 0 {
+            progress((chunk_index * CHUNK_FRAMES).min(times.len()), times.len());
         }
-        progress((first + chunk.len()).min(times.len()), times.len());
+        pending = rendered.map(|encoded| (chunk_index, encoded));
     }
+    let (next_small, mut messages) = (sink.next_small, sink.messages);
     for (t, _, handle, data) in &small[next_small..] {
         writer.write(*handle, *t, data)?;
         messages += 1;
@@ -304,6 +291,72 @@ fn rig_cameras(
         });
     }
     Ok(cameras)
+}
+
+/// Where rendered chunks go: the bag (camera messages interleaved with the small
+/// messages by time) and the COCO folder.
+struct Sink<'a> {
+    writer: &'a mut BagWriter,
+    coco: Option<&'a mut coco::CocoWriter>,
+    small: &'a [Small],
+    next_small: usize,
+    messages: u64,
+    cameras: &'a [RigCamera],
+    options: &'a RecordOptions,
+}
+
+impl Sink<'_> {
+    /// Writes chunk `chunk_index` of `times`, rendered as `encoded` (frame-major).
+    fn write_chunk(
+        &mut self,
+        times: &[f64],
+        chunk_index: usize,
+        encoded: Vec<Result<Encoded, RecordError>>,
+    ) -> Result<(), RecordError> {
+        let first = chunk_index * CHUNK_FRAMES;
+        let n = self.cameras.len();
+        for (k, result) in encoded.into_iter().enumerate() {
+            let (f, c) = (k / n, k % n);
+            let t_ns = stamp_ns(times[first + f]);
+            while self.next_small < self.small.len() && self.small[self.next_small].0 <= t_ns {
+                let (t, _, handle, data) = &self.small[self.next_small];
+                self.writer.write(*handle, *t, data)?;
+                self.messages += 1;
+                self.next_small += 1;
+            }
+            let out = result?;
+            let camera = &self.cameras[c];
+            let info = messages::camera_info(t_ns, &camera.topics.frame_id, &camera.intrinsics);
+            self.writer
+                .write(camera.handles[2], t_ns, &cdr::encode_camera_info(&info))?;
+            self.writer.write(camera.handles[0], t_ns, &out.color)?;
+            self.writer.write(camera.handles[1], t_ns, &out.depth)?;
+            self.messages += 3;
+            if let Some(topic) = camera.truth_topic {
+                let detections: Vec<cdr::Detection2D> = out
+                    .boxes
+                    .iter()
+                    .map(|b| {
+                        let id = b.stalk_id.to_string();
+                        messages::detection(t_ns, &camera.topics.frame_id, &b.bbox, 1.0, id)
+                    })
+                    .collect();
+                let header = messages::array_header(t_ns, &camera.topics.frame_id);
+                self.writer
+                    .write(topic, t_ns, &cdr::encode_detections(&header, &detections))?;
+                self.messages += 1;
+                if let (Some(coco), Some(jpeg)) = (self.coco.as_mut(), &out.coco_jpeg) {
+                    let k = &camera.intrinsics;
+                    coco.add(t_ns, k.width, k.height, jpeg, &out.boxes)
+                        .map_err(|error| RecordError::Coco {
+                            path: self.options.coco.clone().unwrap_or_default(),
+                            error,
+                        })?;
+                }
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Renders and encodes one camera frame.
