@@ -375,8 +375,10 @@ impl Encoder {
 
     #[inline]
     pub fn encode(&self, c: f32) -> u8 {
-        let i = (c.clamp(0.0, 1.0) * (ENCODER_STEPS - 1) as f32 + 0.5) as usize;
-        self.table.get(i).copied().unwrap_or(255)
+        // In [0.5, 4095.5] (NaN → 0): the i32 cast and the mask are exact, and
+        // cheaper than a saturating usize cast and a bounds check.
+        let i = (c.clamp(0.0, 1.0) * (ENCODER_STEPS - 1) as f32 + 0.5) as i32 as usize;
+        self.table[i & (ENCODER_STEPS - 1)]
     }
 }
 
