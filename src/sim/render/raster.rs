@@ -134,9 +134,6 @@ impl GBuffer {
             (ea, eb, ec)
         };
         let e = [edge(s[1], s[2]), edge(s[2], s[0]), edge(s[0], s[1])];
-        // Reciprocals for the row spans: a span only bounds the pixels tested
-        // (with a pixel of slack), so rounding there never changes coverage.
-        let inv_ea = e.map(|ek| if ek.0 != 0.0 { 1.0 / ek.0 } else { 0.0 });
         // Perspective-correct attributes: interpolate attr·w and w in the screen.
         let aw = [0, 1, 2].map(|k| [attr[k][1] * w[k], attr[k][2] * w[k]]);
         let width = self.width;
@@ -144,18 +141,17 @@ impl GBuffer {
             let py = y as f32 + 0.5;
             // The span of pixel centres inside all three edges on this row.
             let (mut lo, mut hi) = (x0 as f32 + 0.5, x1 as f32 + 0.5);
-            for (ek, inv) in e.iter().zip(inv_ea) {
+            for ek in &e {
                 let rest = ek.1 * py + ek.2;
                 if ek.0 > 0.0 {
-                    lo = lo.max(-rest * inv);
+                    lo = lo.max(-rest / ek.0);
                 } else if ek.0 < 0.0 {
-                    hi = hi.min(-rest * inv);
+                    hi = hi.min(-rest / ek.0);
                 } else if rest < 0.0 {
-                    hi = lo - 4.0;
+                    hi = lo - 1.0;
                 }
             }
-            // Empty beyond doubt (a near-empty span is left to the edge test).
-            if hi < lo - 2.0 {
+            if hi < lo {
                 continue;
             }
             // One pixel of slack each side; the edge test below decides.
