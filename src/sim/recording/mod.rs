@@ -90,7 +90,8 @@ pub enum RecordError {
     FrameRate(f64),
 }
 
-/// Frames rendered and encoded together before they are written.
+/// Frames rendered and encoded together before they are written: large enough
+/// that the cores rarely idle at a chunk's end waiting for its last frame.
 const CHUNK_FRAMES: usize = 8;
 
 /// The frame times (s) of a run at `fps`: every 1/fps from 0 to the last keyframe.

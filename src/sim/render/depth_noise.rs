@@ -66,18 +66,22 @@ pub(super) fn depth_image(input: &DepthInput, d: &DepthParams, seed: u64) -> Vec
     for y in 0..h {
         // The 3×3 thin-surface block's hash, kept while x stays in one block.
         let mut block: Option<(usize, u64)> = None;
-        for x in 0..w {
-            let i = y * w + x;
-            let zt = f64::from(z[i]);
+        let row = y * w..(y + 1) * w;
+        let pixels = z[row.clone()]
+            .iter()
+            .zip(&edge[row.clone()])
+            .zip(&input.thin[row.clone()])
+            .zip(&mut out[row]);
+        for (x, (((&zf, &on_edge), &thin), o)) in pixels.enumerate() {
+            let zt = f64::from(zf);
             if !zt.is_finite() {
                 continue;
             }
+            let i = y * w + x;
             let hash = mix64(seed_mixed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
             let holes = mix64(hash);
-            if edge[i] && (holes & 0xffff) < p_edge {
-                continue;
-            }
-            if input.thin[i] {
+            let mut hole = on_edge & ((holes & 0xffff) < p_edge);
+            if thin {
                 let bx = x / 3;
                 let b = match block {
                     Some((cached, b)) if cached == bx => b,
@@ -87,16 +91,14 @@ pub(super) fn depth_image(input: &DepthInput, d: &DepthParams, seed: u64) -> Vec
                         b
                     }
                 };
-                if (b & 0xffff) < p_thin {
-                    continue;
-                }
+                hole |= (b & 0xffff) < p_thin;
             }
-            if ((holes >> 16) & 0xffff) < p_drop {
-                continue;
-            }
+            hole |= ((holes >> 16) & 0xffff) < p_drop;
             let s: u64 = (0..4).map(|b| (hash >> (12 * b)) & 0xfff).sum();
             let normal = (s as f64 + 2.0 - 2.0 * 4096.0) / 4096.0 * 3f64.sqrt();
-            out[i] = quantise(zt + k * zt * zt * normal, d);
+            // Holes are random draws: select, don't branch, on them.
+            let value = quantise(zt + k * zt * zt * normal, d);
+            *o = if hole { 0 } else { value };
         }
     }
     out
@@ -109,20 +111,20 @@ fn edge_band(input: &DepthInput, d: &DepthParams) -> Vec<bool> {
     let thr = d.edge_threshold as f32;
     let mut mark = vec![false; w * h];
     for y in 0..h {
-        for x in 0..w {
-            let i = y * w + x;
-            let zi = z[i];
+        let row = &z[y * w..(y + 1) * w];
+        let up = (y > 0).then(|| &z[(y - 1) * w..y * w]);
+        let down = (y + 1 < h).then(|| &z[(y + 1) * w..(y + 2) * w]);
+        for (x, m) in mark[y * w..(y + 1) * w].iter_mut().enumerate() {
+            let zi = row[x];
             if !zi.is_finite() {
                 continue;
             }
-            let jump = |j: usize| {
-                let zj = z[j];
-                zj.is_finite() && (zi - zj) > thr * zi
-            };
-            mark[i] = (x > 0 && jump(i - 1))
-                || (x + 1 < w && jump(i + 1))
-                || (y > 0 && jump(i - w))
-                || (y + 1 < h && jump(i + w));
+            let jump = |zj: f32| zj.is_finite() && (zi - zj) > thr * zi;
+            // `|`, not `||`: four cheap tests beat unpredictable branches.
+            *m = (x > 0 && jump(row[x - 1]))
+                | (x + 1 < w && jump(row[x + 1]))
+                | up.is_some_and(|u| jump(u[x]))
+                | down.is_some_and(|v| jump(v[x]));
         }
     }
     let r = d.edge_hole_px as usize;
