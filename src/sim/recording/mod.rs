@@ -92,7 +92,7 @@ pub enum RecordError {
 
 /// Frames rendered and encoded together before they are written: large enough
 /// that the cores rarely idle at a chunk's end waiting for its last frame.
-const CHUNK_FRAMES: usize = 8;
+const CHUNK_FRAMES: usize = 32;
 
 /// The frame times (s) of a run at `fps`: every 1/fps from 0 to the last keyframe.
 pub fn frame_times(run: &SimulatedRun, fps: f64) -> Vec<f64> {
