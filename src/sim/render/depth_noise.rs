@@ -28,10 +28,23 @@ pub(super) struct DepthInput<'a> {
     pub fx: f64,
 }
 
+/// `x.round()` (half away from zero) without the libm call: truncate, then step
+/// by the exact remainder. Beyond 2^52 every f64 is an integer already.
+#[inline]
+fn round(x: f64) -> f64 {
+    if !(x.abs() < 4_503_599_627_370_496.0) {
+        return x;
+    }
+    let t = x as i64 as f64;
+    let r = x - t;
+    // Branch-free: the remainder is a coin flip, a branch on it mispredicts.
+    t + f64::from(u8::from(r >= 0.5)) - f64::from(u8::from(r <= -0.5))
+}
+
 /// The noise-free depth in mm: 0 outside the range or where nothing was hit.
 fn quantise(z: f64, d: &DepthParams) -> u16 {
     if z.is_finite() && z >= d.min_depth_m && z <= d.max_depth_m {
-        (z * 1000.0).round().clamp(1.0, 65535.0) as u16
+        round(z * 1000.0).clamp(1.0, 65535.0) as u16
     } else {
         0
     }
@@ -51,29 +64,41 @@ pub(super) fn depth_image(input: &DepthInput, d: &DepthParams, seed: u64) -> Vec
     let mut out = vec![0u16; w * h];
     let seed_mixed = mix64(seed ^ 0x0de9);
     for y in 0..h {
-        for x in 0..w {
-            let i = y * w + x;
-            let zt = f64::from(z[i]);
+        // The 3×3 thin-surface block's hash, kept while x stays in one block.
+        let mut block: Option<(usize, u64)> = None;
+        let row = y * w..(y + 1) * w;
+        let pixels = z[row.clone()]
+            .iter()
+            .zip(&edge[row.clone()])
+            .zip(&input.thin[row.clone()])
+            .zip(&mut out[row]);
+        for (x, (((&zf, &on_edge), &thin), o)) in pixels.enumerate() {
+            let zt = f64::from(zf);
             if !zt.is_finite() {
                 continue;
             }
+            let i = y * w + x;
             let hash = mix64(seed_mixed ^ (i as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
             let holes = mix64(hash);
-            if edge[i] && (holes & 0xffff) < p_edge {
-                continue;
+            let mut hole = on_edge & ((holes & 0xffff) < p_edge);
+            if thin {
+                let bx = x / 3;
+                let b = match block {
+                    Some((cached, b)) if cached == bx => b,
+                    _ => {
+                        let b = hash3(seed, bx as u64, (y / 3) as u64, 0x7415);
+                        block = Some((bx, b));
+                        b
+                    }
+                };
+                hole |= (b & 0xffff) < p_thin;
             }
-            if input.thin[i] {
-                let block = hash3(seed, (x / 3) as u64, (y / 3) as u64, 0x7415);
-                if (block & 0xffff) < p_thin {
-                    continue;
-                }
-            }
-            if ((holes >> 16) & 0xffff) < p_drop {
-                continue;
-            }
+            hole |= ((holes >> 16) & 0xffff) < p_drop;
             let s: u64 = (0..4).map(|b| (hash >> (12 * b)) & 0xfff).sum();
             let normal = (s as f64 + 2.0 - 2.0 * 4096.0) / 4096.0 * 3f64.sqrt();
-            out[i] = quantise(zt + k * zt * zt * normal, d);
+            // Holes are random draws: select, don't branch, on them.
+            let value = quantise(zt + k * zt * zt * normal, d);
+            *o = if hole { 0 } else { value };
         }
     }
     out
@@ -86,66 +111,41 @@ fn edge_band(input: &DepthInput, d: &DepthParams) -> Vec<bool> {
     let thr = d.edge_threshold as f32;
     let mut mark = vec![false; w * h];
     for y in 0..h {
-        for x in 0..w {
-            let i = y * w + x;
-            let zi = z[i];
+        let row = &z[y * w..(y + 1) * w];
+        let up = (y > 0).then(|| &z[(y - 1) * w..y * w]);
+        let down = (y + 1 < h).then(|| &z[(y + 1) * w..(y + 2) * w]);
+        for (x, m) in mark[y * w..(y + 1) * w].iter_mut().enumerate() {
+            let zi = row[x];
             if !zi.is_finite() {
                 continue;
             }
-            let jump = |j: usize| {
-                let zj = z[j];
-                zj.is_finite() && (zi - zj) > thr * zi
-            };
-            mark[i] = (x > 0 && jump(i - 1))
-                || (x + 1 < w && jump(i + 1))
-                || (y > 0 && jump(i - w))
-                || (y + 1 < h && jump(i + w));
+            let jump = |zj: f32| zj.is_finite() && (zi - zj) > thr * zi;
+            // `|`, not `||`: four cheap tests beat unpredictable branches.
+            *m = (x > 0 && jump(row[x - 1]))
+                | (x + 1 < w && jump(row[x + 1]))
+                | up.is_some_and(|u| jump(u[x]))
+                | down.is_some_and(|v| jump(v[x]));
         }
     }
     let r = d.edge_hole_px as usize;
     if r == 0 {
         return mark;
     }
-    // Separable dilation by r: rows, then columns.
+    // Separable dilation by r: rows (a run of 2r + 1 around each mark), then
+    // columns (each row ORs the r rows above and below it; row-wise for the cache).
     let mut rows = vec![false; w * h];
     for y in 0..h {
-        let mut last: Option<usize> = None;
-        for x in 0..w {
-            if mark[y * w + x] {
-                last = Some(x);
-            }
-            if last.is_some_and(|l| x - l <= r) {
-                rows[y * w + x] = true;
-            }
-        }
-        let mut next: Option<usize> = None;
-        for x in (0..w).rev() {
-            if mark[y * w + x] {
-                next = Some(x);
-            }
-            if next.is_some_and(|n| n - x <= r) {
-                rows[y * w + x] = true;
-            }
+        let (src, dst) = (&mark[y * w..(y + 1) * w], &mut rows[y * w..(y + 1) * w]);
+        for (x, _) in src.iter().enumerate().filter(|(_, &m)| m) {
+            dst[x.saturating_sub(r)..(x + r + 1).min(w)].fill(true);
         }
     }
-    let mut out = rows.clone();
-    for x in 0..w {
-        let mut last: Option<usize> = None;
-        for y in 0..h {
-            if rows[y * w + x] {
-                last = Some(y);
-            }
-            if last.is_some_and(|l| y - l <= r) {
-                out[y * w + x] = true;
-            }
-        }
-        let mut next: Option<usize> = None;
-        for y in (0..h).rev() {
-            if rows[y * w + x] {
-                next = Some(y);
-            }
-            if next.is_some_and(|n| n - y <= r) {
-                out[y * w + x] = true;
+    let mut out = vec![false; w * h];
+    for y in 0..h {
+        let dst = &mut out[y * w..(y + 1) * w];
+        for yy in y.saturating_sub(r)..(y + r + 1).min(h) {
+            for (o, &v) in dst.iter_mut().zip(&rows[yy * w..(yy + 1) * w]) {
+                *o |= v;
             }
         }
     }
