@@ -19,8 +19,8 @@ pub struct RealismArgs {
 
 pub fn realism_command(args: RealismArgs) -> anyhow::Result<()> {
     if !args.json {
-        println!("| run | front frames | ground fits | normal error median (°) | p95 (°) | truth boxes | inside the stalk silhouette | axis offset median (px) | depth error median (mm) |");
-        println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+        println!("| run | front frames | ground fits | normal error median (°) | p95 (°) | at the centroid: median (°) | p95 (°) | truth boxes | inside the stalk silhouette | axis offset median (px) | depth error median (mm) |");
+        println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     }
     for run in &args.runs {
         let r = realism::check(run)?;
@@ -28,12 +28,14 @@ pub fn realism_command(args: RealismArgs) -> anyhow::Result<()> {
             println!("{}", serde_json::json!({ "run": run, "realism": r }));
         } else {
             println!(
-                "| {} | {} | {} | {:.3} | {:.3} | {} | {:.1} % | {:.2} | {:.1} |",
+                "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:.1} % | {:.2} | {:.1} |",
                 run.display(),
                 r.front_frames,
                 r.ground_fits,
                 r.ground_normal_median_deg,
                 r.ground_normal_p95_deg,
+                r.centroid_normal_median_deg,
+                r.centroid_normal_p95_deg,
                 r.truth_boxes,
                 100.0 * r.boxes_in_silhouette,
                 r.box_axis_offset_median_px,

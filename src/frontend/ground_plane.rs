@@ -61,8 +61,8 @@ pub struct GroundFit {
     pub centroid: Vector3<f64>,
     pub soil_points: usize,
     pub inliers: usize,
-    /// Voxels left after downsampling (the PCA's points).
-    pub voxels: usize,
+    /// The voxel means after downsampling: the PCA's points.
+    pub voxels: Vec<Vector3<f64>>,
 }
 
 /// Fits the ground in one RGB8 + depth (mm, 0 = hole) frame; `None` when too
@@ -115,7 +115,7 @@ pub fn fit_ground(
         centroid,
         soil_points: soil.len(),
         inliers: inliers.len(),
-        voxels: voxels.len(),
+        voxels,
     })
 }
 

@@ -3,7 +3,8 @@
 //!
 //! - **ground normal**: the paper's ground-plane method
 //!   ([`crate::frontend::ground_plane`]) on the front RGB-D frame nearest each
-//!   keyframe, against the true ground normal at the fitted inliers' centroid;
+//!   keyframe, against the best plane through the true surface over the soil the
+//!   fit used, and against the true normal at the fit's centroid;
 //! - **truth boxes**: every `/truth/<side>/detections` box against the stalk it
 //!   names, projected with the true pose: the axis must cross the box, and the
 //!   depth image inside the box must see the stalk's surface at its true range.
@@ -31,8 +32,13 @@ use crate::sim::{Scenario, Scene, Truth};
 pub struct Realism {
     pub front_frames: usize,
     pub ground_fits: usize,
+    /// The fitted normal against the best plane through the true surface over
+    /// the soil the fit used (its error, the ground's curvature aside).
     pub ground_normal_median_deg: f64,
     pub ground_normal_p95_deg: f64,
+    /// Against the true surface normal at the inliers' centroid (curvature in).
+    pub centroid_normal_median_deg: f64,
+    pub centroid_normal_p95_deg: f64,
     pub truth_boxes: usize,
     /// Share of boxes inside the bounding box of their stalk's projected surface.
     pub boxes_in_silhouette: f64,
@@ -83,15 +89,17 @@ pub fn check(run_dir: &Path) -> anyhow::Result<Realism> {
 
     let ground = ground_errors(&bag, &poses, &keyframe_ns, &rig, &scene)?;
     let boxes = box_checks(&bag, &poses, &rig, &scene, start)?;
-    let (median, p95) = (quantile(&ground.1, 0.5), quantile(&ground.1, 0.95));
+    let (plane, at_centroid) = &ground.1;
     let on_axis = boxes.iter().filter(|b| b.on_axis).count();
     let offsets: Vec<f64> = boxes.iter().map(|b| b.offset_px).collect();
     let depths: Vec<f64> = boxes.iter().filter_map(|b| b.depth_error_m).collect();
     Ok(Realism {
         front_frames: ground.0,
-        ground_fits: ground.1.len(),
-        ground_normal_median_deg: median,
-        ground_normal_p95_deg: p95,
+        ground_fits: plane.len(),
+        ground_normal_median_deg: quantile(plane, 0.5),
+        ground_normal_p95_deg: quantile(plane, 0.95),
+        centroid_normal_median_deg: quantile(at_centroid, 0.5),
+        centroid_normal_p95_deg: quantile(at_centroid, 0.95),
         truth_boxes: boxes.len(),
         boxes_in_silhouette: on_axis as f64 / boxes.len().max(1) as f64,
         box_axis_offset_median_px: quantile(&offsets, 0.5),
@@ -172,20 +180,21 @@ fn topic_prefix(bag: &Bag, camera: &str, what: &str) -> anyhow::Result<String> {
     bail!("the bag has no {raw} topic")
 }
 
-/// (front frames looked at, normal errors in degrees).
+/// (front frames looked at, normal errors in degrees against the true surface's
+/// plane over the soil seen, and against its normal at the inliers' centroid).
 fn ground_errors(
     bag: &Bag,
     poses: &BTreeMap<u64, SE3>,
     keyframe_ns: &[u64],
     rig: &Rig,
     scene: &Scene,
-) -> anyhow::Result<(usize, Vec<f64>)> {
+) -> anyhow::Result<(usize, (Vec<f64>, Vec<f64>))> {
     let colors = images(bag, &topic_prefix(bag, "front", "color")?)?;
     let depths = images(bag, &topic_prefix(bag, "front", "aligned_depth_to_color")?)?;
     let k = rig.front.intrinsics;
     let options = GroundFitOptions::default();
     let mut looked = 0;
-    let mut errors = Vec::new();
+    let mut errors = (Vec::new(), Vec::new());
     // The frame nearest each keyframe, each frame once.
     let stamps: std::collections::BTreeSet<u64> = keyframe_ns
         .iter()
@@ -205,14 +214,42 @@ fn ground_errors(
             continue;
         };
         let world_from_cam = body.compose(&rig.body_from_front);
+        let to_cam = world_from_cam.rotation.inverse();
+        let angle = |n: &Vector3<f64>| fit.normal.dot(n).clamp(-1.0, 1.0).acos().to_degrees();
+        // The best plane through the true surface where the camera saw soil:
+        // each voxel moved vertically onto the field's height field.
+        let surface: Vec<Vector3<f64>> = fit
+            .voxels
+            .iter()
+            .map(|p| {
+                let w = world_from_cam.transform_point(p);
+                scene.ground.point(w.x, w.y)
+            })
+            .collect();
+        if let Some(n) = plane_normal(&surface) {
+            errors.0.push(angle(&to_cam.act(&n)));
+        }
         let c = world_from_cam.transform_point(&fit.centroid);
-        let truth = world_from_cam
-            .rotation
-            .inverse()
-            .act(&scene.ground.normal(c.x, c.y));
-        errors.push(fit.normal.dot(&truth).clamp(-1.0, 1.0).acos().to_degrees());
+        errors
+            .1
+            .push(angle(&to_cam.act(&scene.ground.normal(c.x, c.y))));
     }
     Ok((looked, errors))
+}
+
+/// The unit normal (z up) of the least-squares plane through `points` (PCA).
+fn plane_normal(points: &[Vector3<f64>]) -> Option<Vector3<f64>> {
+    if points.len() < 3 {
+        return None;
+    }
+    let c = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
+    let scatter = points.iter().fold(nalgebra::Matrix3::zeros(), |m, p| {
+        m + (p - c) * (p - c).transpose()
+    });
+    let eigen = nalgebra::SymmetricEigen::new(scatter);
+    let i = eigen.eigenvalues.imin();
+    let n: Vector3<f64> = eigen.eigenvectors.column(i).into_owned();
+    Some(if n.z < 0.0 { -n } else { n })
 }
 
 fn nearest<V>(map: &BTreeMap<u64, V>, t: u64) -> Option<(&u64, &V)> {

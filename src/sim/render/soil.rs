@@ -50,8 +50,11 @@ fn solve(
         // The ray never comes down toward the ground's plane.
         return None;
     }
-    let mut lo = ((above - a) / descent).max(0.0);
-    let mut hi = (above + a) / descent;
+    // 1 µm beyond the bounding planes: on a plane field (a = 0) the bracket would
+    // otherwise be a single point whose f rounds to either sign.
+    let margin = a + 1e-6;
+    let mut lo = ((above - margin) / descent).max(0.0);
+    let mut hi = (above + margin) / descent;
     if !(hi > 0.0) || lo > t_max {
         return None;
     }

@@ -111,8 +111,13 @@ fn bare(params: &mut RenderParams) {
 
 #[test]
 fn ground_depth_matches_the_analytic_height_field() {
-    let sc = scene("conventional", 2.0, 5);
-    for relief in [0.0, 0.003] {
+    // An undulating field, and a plane one (consistent: a single tilted plane).
+    for (preset, relief) in [
+        ("conventional", 0.0),
+        ("conventional", 0.003),
+        ("consistent", 0.0),
+    ] {
+        let sc = scene(preset, 2.0, 5);
         let mut p = RenderParams::default();
         bare(&mut p);
         p.soil.relief_m = relief;
@@ -153,7 +158,7 @@ fn ground_depth_matches_the_analytic_height_field() {
             let tol = if relief == 0.0 { 1e-3 } else { 4e-3 };
             assert!(
                 worst < tol,
-                "relief {relief}: worst depth error {worst} m beyond the allowance"
+                "{preset}, relief {relief}: worst depth error {worst} m beyond the allowance"
             );
         }
     }
