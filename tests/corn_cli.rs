@@ -3,41 +3,12 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn rowslam(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rowslam"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use common::{err, ok, rowslam, s};
 
-fn ok(args: &[&str]) -> String {
-    let out = rowslam(args);
-    assert!(
-        out.status.success(),
-        "rowslam {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn err(args: &[&str]) -> String {
-    let out = rowslam(args);
-    assert!(!out.status.success(), "rowslam {args:?} should have failed");
-    String::from_utf8(out.stderr).unwrap()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rowslam-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+fn scratch(name: &str) -> std::path::PathBuf {
+    common::scratch("cli", name)
 }
 
 #[test]

@@ -6,38 +6,17 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+use common::{ok, s, tools_python};
 use rowslam::bag::Bag;
 
-fn rowslam(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rowslam"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = rowslam(args);
-    assert!(
-        out.status.success(),
-        "rowslam {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rowslam-render-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+fn scratch(name: &str) -> std::path::PathBuf {
+    common::scratch("render", name)
 }
 
 /// A short run: 1 m of row and 0.5 m headlands at 5 Hz.
@@ -61,15 +40,6 @@ fn render(run: &Path, preset: &str, extra: &[&str]) -> String {
     ];
     args.extend_from_slice(extra);
     ok(&args)
-}
-
-fn tools_python() -> Option<PathBuf> {
-    std::env::var_os("ROWSLAM_TOOLS_PYTHON")
-        .map(PathBuf::from)
-        .or_else(|| {
-            Some(Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python"))
-                .filter(|p| p.exists())
-        })
 }
 
 #[test]

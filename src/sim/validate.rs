@@ -9,7 +9,7 @@ use crate::graph::Intrinsics;
 /// The most keyframes a run may have (a 100 km row at the defaults).
 const MAX_KEYFRAMES: usize = 2_000_000;
 
-fn invalid(key: &str, value: impl std::fmt::Display, expected: &str) -> SimError {
+pub(crate) fn invalid(key: &str, value: impl std::fmt::Display, expected: &str) -> SimError {
     SimError::Invalid {
         key: key.to_string(),
         value: value.to_string(),
@@ -17,7 +17,7 @@ fn invalid(key: &str, value: impl std::fmt::Display, expected: &str) -> SimError
     }
 }
 
-fn positive(key: &str, v: f64) -> Result<(), SimError> {
+pub(crate) fn positive(key: &str, v: f64) -> Result<(), SimError> {
     if v > 0.0 && v.is_finite() {
         Ok(())
     } else {
@@ -53,7 +53,7 @@ fn rate(key: &str, v: f64, open: bool) -> Result<(), SimError> {
     }
 }
 
-fn within(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), SimError> {
+pub(crate) fn within(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), SimError> {
     if v >= lo && v <= hi {
         Ok(())
     } else {

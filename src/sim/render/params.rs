@@ -204,32 +204,17 @@ impl Default for RenderParams {
     }
 }
 
+// The scenario's range checks, with the section's prefix on every key.
 fn invalid(key: &str, value: impl std::fmt::Display, expected: &str) -> SimError {
-    SimError::Invalid {
-        key: format!("render.{key}"),
-        value: value.to_string(),
-        expected: expected.to_string(),
-    }
+    crate::sim::validate::invalid(&format!("render.{key}"), value, expected)
 }
 
 fn in_range(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), SimError> {
-    if v >= lo && v <= hi {
-        Ok(())
-    } else {
-        Err(invalid(
-            key,
-            v,
-            &format!("expected a number in [{lo}, {hi}]"),
-        ))
-    }
+    crate::sim::validate::within(&format!("render.{key}"), v, lo, hi)
 }
 
 fn positive(key: &str, v: f64) -> Result<(), SimError> {
-    if v > 0.0 && v.is_finite() {
-        Ok(())
-    } else {
-        Err(invalid(key, v, "expected a positive finite number"))
-    }
+    crate::sim::validate::positive(&format!("render.{key}"), v)
 }
 
 fn colour(key: &str, c: &[f64; 3]) -> Result<(), SimError> {
