@@ -104,7 +104,8 @@ pub struct FieldParams {
     pub lean_max_deg: f64,
     /// Stalk height above its ground point (m): mean and sd, at least 0.2 m.
     /// Default 1.0 ± 0.2 m (mid-season, V5–V12 in the paper); the side camera only
-    /// sees the lowest ≈0.2 m.
+    /// sees the lowest ≈0.2 m. This is the V8 height: `render.growth_stage`
+    /// scales it ([`crate::sim::scene::stage_height_factor`]).
     pub height_mean_m: f64,
     pub height_sd_m: f64,
     /// Steepest ground slope (deg) and the azimuth it rises toward (deg, from +x

@@ -334,7 +334,9 @@ impl Scene {
             + n_p * (f.lateral_scatter_m * random::normal(rng))
             + n * (f.ground_roughness_m * random::normal(rng));
         let diameter_m = random::uniform(rng, f.diameter_min_m, f.diameter_max_m);
-        let height_m = (f.height_mean_m + f.height_sd_m * random::normal(rng)).max(0.2);
+        let height_m = (stage_height_factor(s.render.growth_stage)
+            * (f.height_mean_m + f.height_sd_m * random::normal(rng)))
+        .max(0.2);
         let lean =
             truncated_half_normal(rng, f.lean_sd_deg.to_radians(), f.lean_max_deg.to_radians());
         let azimuth = random::uniform(rng, 0.0, std::f64::consts::TAU);
@@ -386,6 +388,14 @@ impl Scene {
         }
         stems
     }
+}
+
+/// Stalk height relative to V8 (`field.height_mean_m` is the V8 height): +17 %
+/// per leaf stage, so V5 ≈ 0.5× and V12 ≈ 1.7× (corn grows roughly linearly
+/// through the vegetative stages; Abendroth et al., "Corn Growth and
+/// Development", Iowa State PMR 1009, 2011).
+pub fn stage_height_factor(stage: u32) -> f64 {
+    (1.0 + 0.17 * (f64::from(stage) - 8.0)).max(0.4)
 }
 
 /// |N(0, sd²)| redrawn until ≤ max (at most 16 times, then max).
@@ -465,6 +475,19 @@ mod tests {
             "the right row drifts off its plane"
         );
         assert!(along.dot(&s.ground.normal(0.0, 0.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn stalks_grow_with_the_stage_and_v8_is_the_field_height() {
+        let mean_height = |stage: u32| {
+            let mut s = Scenario::preset("conventional").unwrap();
+            s.render.growth_stage = stage;
+            let scene = Scene::build(&s, 3).unwrap();
+            scene.stalks.iter().map(|s| s.stem.height_m).sum::<f64>() / scene.stalks.len() as f64
+        };
+        let (v5, v8, v12) = (mean_height(5), mean_height(8), mean_height(12));
+        assert!((v8 - 1.0).abs() < 0.05, "V8 {v8}");
+        assert!(v5 < 0.6 * v8 && v12 > 1.5 * v8, "V5 {v5}, V12 {v12}");
     }
 
     #[test]
