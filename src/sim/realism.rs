@@ -180,15 +180,18 @@ fn topic_prefix(bag: &Bag, camera: &str, what: &str) -> anyhow::Result<String> {
     bail!("the bag has no {raw} topic")
 }
 
-/// (front frames looked at, normal errors in degrees against the true surface's
-/// plane over the soil seen, and against its normal at the inliers' centroid).
+/// Normal errors (degrees) against the true surface's plane over the soil seen,
+/// and against its normal at the inliers' centroid.
+type NormalErrors = (Vec<f64>, Vec<f64>);
+
+/// (front frames looked at, their normal errors).
 fn ground_errors(
     bag: &Bag,
     poses: &BTreeMap<u64, SE3>,
     keyframe_ns: &[u64],
     rig: &Rig,
     scene: &Scene,
-) -> anyhow::Result<(usize, (Vec<f64>, Vec<f64>))> {
+) -> anyhow::Result<(usize, NormalErrors)> {
     let colors = images(bag, &topic_prefix(bag, "front", "color")?)?;
     let depths = images(bag, &topic_prefix(bag, "front", "aligned_depth_to_color")?)?;
     let k = rig.front.intrinsics;

@@ -119,7 +119,7 @@ pub fn true_frames(run: &SimulatedRun, seed: u64, fps: f64) -> Result<Vec<TrueFr
         .into_iter()
         .map(|t| {
             let pose = path.pose_at(t);
-            let shifted = SE3::new(pose.rotation.clone(), pose.translation + offset);
+            let shifted = SE3::new(pose.rotation, pose.translation + offset);
             TrueFrame {
                 stamp_ns: stamp_ns(t),
                 world_from_body: PoseRecord::from(&shifted),
@@ -285,7 +285,7 @@ fn rig_cameras(
         cameras.push(RigCamera {
             topics,
             intrinsics: camera.intrinsics,
-            body_from_camera: pose.clone(),
+            body_from_camera: *pose,
             side,
             truth_topic,
             handles,
