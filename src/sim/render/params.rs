@@ -213,6 +213,15 @@ fn in_range(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), SimError> {
     crate::sim::validate::within(&format!("render.{key}"), v, lo, hi)
 }
 
+/// A count in 0..=max.
+fn at_most(key: &str, v: u32, max: u32) -> Result<(), SimError> {
+    if v <= max {
+        Ok(())
+    } else {
+        Err(invalid(key, v, &format!("expected 0..={max}")))
+    }
+}
+
 fn positive(key: &str, v: f64) -> Result<(), SimError> {
     crate::sim::validate::positive(&format!("render.{key}"), v)
 }
@@ -251,13 +260,7 @@ impl RenderParams {
                 "expected a V-stage in 5..=12",
             ));
         }
-        if self.background_rows > 8 {
-            return Err(invalid(
-                "background_rows",
-                self.background_rows,
-                "expected 0..=8",
-            ));
-        }
+        at_most("background_rows", self.background_rows, 8)?;
         in_range("max_distance_m", self.max_distance_m, 0.5, 100.0)?;
         let l = &self.leaves;
         in_range("leaves.length_scale", l.length_scale, 0.1, 3.0)?;
@@ -278,13 +281,7 @@ impl RenderParams {
             ));
         }
         in_range("weeds.size_scale", w.size_scale, 0.1, 5.0)?;
-        if w.stem_leaf_pairs > 16 {
-            return Err(invalid(
-                "weeds.stem_leaf_pairs",
-                w.stem_leaf_pairs,
-                "expected 0..=16",
-            ));
-        }
+        at_most("weeds.stem_leaf_pairs", w.stem_leaf_pairs, 16)?;
         let s = &self.soil;
         in_range("soil.relief_m", s.relief_m, 0.0, 0.02)?;
         in_range("soil.residue_per_m2", s.residue_per_m2, 0.0, 2000.0)?;
@@ -313,13 +310,7 @@ impl RenderParams {
             ));
         }
         in_range("depth.edge_threshold", d.edge_threshold, 0.0, 1.0)?;
-        if d.edge_hole_px > 16 {
-            return Err(invalid(
-                "depth.edge_hole_px",
-                d.edge_hole_px,
-                "expected 0..=16",
-            ));
-        }
+        at_most("depth.edge_hole_px", d.edge_hole_px, 16)?;
         in_range(
             "depth.edge_hole_probability",
             d.edge_hole_probability,
