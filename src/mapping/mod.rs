@@ -112,6 +112,16 @@ pub struct SolveSummary {
     /// Cost after each accepted step, from the initial one.
     #[serde(default)]
     pub cost_history: Vec<f64>,
+    /// Where the solve's time went (s): linearization (cost included), symbolic
+    /// analysis, numeric factorization, triangular solves.
+    #[serde(default)]
+    pub linearize_seconds: f64,
+    #[serde(default)]
+    pub symbolic_seconds: f64,
+    #[serde(default)]
+    pub factorize_seconds: f64,
+    #[serde(default)]
+    pub triangular_solve_seconds: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -383,6 +393,10 @@ pub fn run(
                 final_cost: report.final_cost,
                 linear_solves: report.linear_solves,
                 cost_history: report.cost_history.clone(),
+                linearize_seconds: report.linearize_seconds,
+                symbolic_seconds: report.symbolic_seconds,
+                factorize_seconds: report.factorize_seconds,
+                triangular_solve_seconds: report.solve_seconds,
             });
             result.solve_seconds = report.total_seconds;
             if let Ok(costs) = graph.cost_by_kind(&solution.values) {

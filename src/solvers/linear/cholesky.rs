@@ -1,6 +1,12 @@
 //! Sparse Cholesky on faer: the fill-reducing ordering and symbolic factorization
 //! are computed once per pattern; each solve only refactorizes numerically into a
 //! buffer that is reused.
+//!
+//! The normal equations are stored as their upper triangle, which faer's
+//! simplicial factorization reads directly. Its supernodal one reads the lower
+//! triangle and would transpose the matrix on every call (a sort by row, 14 % of
+//! a 300 m row's solve), so the supernodal path keeps the transposed pattern and
+//! a gather index, computed once, and only copies the values.
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltError;
@@ -32,9 +38,14 @@ const SUPERNODAL_MIN_SIZE: usize = 300;
 /// Symbolic analysis of one pattern and the numeric factor of its last matrix.
 pub struct SparseCholesky {
     symbolic: SymbolicCholesky<usize>,
-    /// The matrix's pattern, checked once (faer checks a borrowed view on every
-    /// construction, an O(nnz) pass per factorization).
+    /// The pattern faer factorizes, checked once (faer checks a borrowed view on
+    /// every construction, an O(nnz) pass per factorization): the upper triangle
+    /// (simplicial) or the lower one (supernodal).
     structure: SymbolicSparseColMat<usize>,
+    side: Side,
+    /// Supernodal only: `lower_values[k] = values[gather[k]]`.
+    gather: Vec<usize>,
+    lower_values: Vec<f64>,
     l_values: Vec<f64>,
     mem: MemBuffer,
     par: Par,
@@ -70,16 +81,17 @@ impl SparseCholesky {
         supernodal: bool,
     ) -> Result<Self, CholeskyError> {
         let n = pattern.size();
-        let structure = SymbolicSparseColMat::new_checked(
+        let upper = SymbolicSparseColMat::new_checked(
             n,
             n,
             pattern.col_ptr().to_vec(),
             None,
             pattern.row_idx().to_vec(),
         );
-        let sym = structure.as_ref();
+        // With the identity ordering faer's symbolic analysis reads its input as
+        // the upper triangle whatever side it is told.
         let symbolic = factorize_symbolic_cholesky(
-            sym,
+            upper.as_ref(),
             Side::Upper,
             // The pattern is laid out in its fill-reducing order already.
             SymmetricOrdering::Identity,
@@ -96,6 +108,13 @@ impl SparseCholesky {
             },
         )
         .map_err(|e| CholeskyError::Internal(format!("{e:?}")))?;
+        let (structure, side, gather) = if supernodal {
+            let (col_ptr, row_idx, gather) = lower_triangle(pattern.col_ptr(), pattern.row_idx());
+            let lower = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+            (lower, Side::Lower, gather)
+        } else {
+            (upper, Side::Upper, Vec::new())
+        };
         let par = if threads > 1 {
             Par::rayon(threads)
         } else {
@@ -107,9 +126,13 @@ impl SparseCholesky {
             symbolic.solve_in_place_scratch::<f64>(3, par),
         ]);
         let l_values = vec![0.0; symbolic.len_val()];
+        let lower_values = vec![0.0; gather.len()];
         Ok(SparseCholesky {
             symbolic,
             structure,
+            side,
+            gather,
+            lower_values,
             l_values,
             mem: MemBuffer::new(req),
             par,
@@ -121,11 +144,19 @@ impl SparseCholesky {
     /// `values`.
     pub fn factorize(&mut self, values: &[f64]) -> Result<(), CholeskyError> {
         self.factorized = false;
+        let values = if self.side == Side::Lower {
+            for (v, &k) in self.lower_values.iter_mut().zip(&self.gather) {
+                *v = values[k];
+            }
+            &self.lower_values[..]
+        } else {
+            values
+        };
         let a = SparseColMatRef::new(self.structure.as_ref(), values);
         let result = self.symbolic.factorize_numeric_llt::<f64>(
             &mut self.l_values,
             a,
-            Side::Upper,
+            self.side,
             LltRegularization {
                 dynamic_regularization_delta: 0.0,
                 dynamic_regularization_epsilon: 0.0,
@@ -174,6 +205,38 @@ impl SparseCholesky {
     }
 }
 
+/// The lower triangle (compressed columns, rows sorted) of the symmetric matrix
+/// whose upper triangle is (`col_ptr`, `row_idx`), and for each of its entries
+/// the index of the same scalar in the upper triangle's values.
+fn lower_triangle(col_ptr: &[usize], row_idx: &[usize]) -> (Vec<usize>, Vec<usize>, Vec<usize>) {
+    let n = col_ptr.len() - 1;
+    let mut lower_ptr = vec![0usize; n + 1];
+    for &i in row_idx {
+        lower_ptr[i + 1] += 1;
+    }
+    for i in 0..n {
+        lower_ptr[i + 1] += lower_ptr[i];
+    }
+    let mut next = lower_ptr[..n].to_vec();
+    let mut lower_rows = vec![0usize; row_idx.len()];
+    let mut gather = vec![0usize; row_idx.len()];
+    // Upper entry (i, j) is lower entry (j, i); walking j upwards keeps each lower
+    // column's rows sorted.
+    for j in 0..n {
+        for (k, &i) in row_idx
+            .iter()
+            .enumerate()
+            .take(col_ptr[j + 1])
+            .skip(col_ptr[j])
+        {
+            lower_rows[next[i]] = j;
+            gather[next[i]] = k;
+            next[i] += 1;
+        }
+    }
+    (lower_ptr, lower_rows, gather)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -186,6 +249,56 @@ mod tests {
         let mut dims = vec![2, 3, 1];
         dims.extend(std::iter::repeat_n(6, SUPERNODAL_MIN_SIZE / 6));
         failed_pivot_case(dims);
+    }
+
+    /// Both layouts solve a coupled SPD system as a dense Cholesky does.
+    #[test]
+    fn simplicial_and_supernodal_match_a_dense_solve() {
+        let nb = SUPERNODAL_MIN_SIZE / 6 + 10;
+        let dims = vec![6; nb];
+        let pairs: Vec<(usize, usize)> = (1..nb)
+            .map(|b| (b - 1, b))
+            .chain((0..nb).step_by(7).map(|b| (b, (b * 5 + 3) % nb)))
+            .collect();
+        let p = BlockPattern::new(dims, pairs);
+        let n = p.size();
+        // A = MᵀM + n·I from a pseudo-random M restricted to the pattern.
+        let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+        let (cp, ri) = (p.col_ptr(), p.row_idx());
+        for j in 0..n {
+            for &i in &ri[cp[j]..cp[j + 1]] {
+                let v = ((i * 31 + j * 17) % 13) as f64 / 13.0 - 0.5;
+                dense[(i, j)] = v;
+                dense[(j, i)] = v;
+            }
+            dense[(j, j)] += n as f64;
+        }
+        let mut values = vec![0.0; p.nnz()];
+        for j in 0..n {
+            for k in cp[j]..cp[j + 1] {
+                values[k] = dense[(ri[k], j)];
+            }
+        }
+        let b: Vec<f64> = (0..n).map(|k| (k as f64 * 0.37).sin()).collect();
+        let expected = dense
+            .clone()
+            .cholesky()
+            .unwrap()
+            .solve(&nalgebra::DVector::from_column_slice(&b));
+        for mut chol in [
+            SparseCholesky::new(&p, 1).unwrap(),
+            SparseCholesky::new_simplicial(&p).unwrap(),
+        ] {
+            chol.factorize(&values).unwrap();
+            let mut x = b.clone();
+            chol.solve_in_place(&mut x, 1).unwrap();
+            let err = x
+                .iter()
+                .zip(expected.iter())
+                .map(|(a, e)| (a - e).abs())
+                .fold(0.0, f64::max);
+            assert!(err < 1e-12, "{err}");
+        }
     }
 
     fn failed_pivot_case(dims: Vec<usize>) {
