@@ -156,6 +156,7 @@ pub fn optimize(
             };
         }
         // Inner loop: raise λ until a step lowers the cost (GN: one try).
+        let mut after_rejection = false;
         let (new_values, new_cost) = loop {
             let t = Instant::now();
             damped.copy_from_slice(&ne.hessian);
@@ -240,16 +241,26 @@ pub fn optimize(
 
             // Linearize at the candidate straight away: most steps are taken, and a
             // taken step then needs no second pass. The current system is kept aside
-            // for a rejected one.
+            // for a rejected one. After a rejection λ is still being raised and the
+            // next try often fails too, so its cost is evaluated alone first and it
+            // is linearized only once taken.
             let t = Instant::now();
             let candidate = ne.retract(&state, &delta);
-            std::mem::swap(&mut ne.hessian, &mut kept.hessian);
-            std::mem::swap(&mut ne.gradient, &mut kept.gradient);
-            kept.cost = cost;
-            let candidate_cost = match ne.linearize(graph, &candidate) {
-                Ok(()) => ne.cost,
-                Err(SolverError::NonFinite { .. }) => f64::INFINITY,
-                Err(e) => return Err(e),
+            let candidate_cost = if after_rejection {
+                match ne.cost(graph, &candidate) {
+                    Ok(c) if c.is_finite() => c,
+                    Ok(_) | Err(SolverError::NonFinite { .. }) => f64::INFINITY,
+                    Err(e) => return Err(e),
+                }
+            } else {
+                std::mem::swap(&mut ne.hessian, &mut kept.hessian);
+                std::mem::swap(&mut ne.gradient, &mut kept.gradient);
+                kept.cost = cost;
+                match ne.linearize(graph, &candidate) {
+                    Ok(()) => ne.cost,
+                    Err(SolverError::NonFinite { .. }) => f64::INFINITY,
+                    Err(e) => return Err(e),
+                }
             };
             SolveReport::add(&mut report.linearize_seconds, t.elapsed());
 
@@ -268,11 +279,19 @@ pub fn optimize(
                         options.lambda_schedule,
                     );
                 }
+                if after_rejection {
+                    let t = Instant::now();
+                    ne.linearize(graph, &candidate)?;
+                    SolveReport::add(&mut report.linearize_seconds, t.elapsed());
+                }
                 break (candidate, candidate_cost);
             }
-            std::mem::swap(&mut ne.hessian, &mut kept.hessian);
-            std::mem::swap(&mut ne.gradient, &mut kept.gradient);
-            ne.cost = kept.cost;
+            if !after_rejection {
+                std::mem::swap(&mut ne.hessian, &mut kept.hessian);
+                std::mem::swap(&mut ne.gradient, &mut kept.gradient);
+                ne.cost = kept.cost;
+            }
+            after_rejection = true;
             if options.method == Method::GaussNewton {
                 break 'outer Termination::CostIncreased;
             }
