@@ -287,3 +287,95 @@ fn batch_optimize_reports_a_corrupt_graph_and_finishes_the_others() {
         }
     }
 }
+
+/// The field-scale defaults (odometry scale variable `k0`, pose-graph start, 3 m
+/// stalk step cap) are on by default and each can be switched off; bad values
+/// are refused with the flag's name.
+#[test]
+fn field_scale_defaults_are_on_and_can_be_switched_off() {
+    let dir = scratch("defaults");
+    let graph_of = |run: &std::path::Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(run.join("graph.json")).unwrap()).unwrap()
+    };
+    let has_k0 = |g: &serde_json::Value| {
+        g["variables"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|v| v["key"] == "k0")
+    };
+    let pose = |g: &serde_json::Value, key: &str| {
+        g["variables"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["key"] == key)
+            .unwrap()
+            .clone()
+    };
+    let (on, off) = (dir.join("on"), dir.join("off"));
+    let base = [
+        "simulate",
+        "--preset",
+        "conventional",
+        "--seed",
+        "2",
+        "--length-m",
+        "6",
+    ];
+    ok(&[&base[..], &["-o", s(&on)]].concat());
+    ok(&[
+        &base[..],
+        &[
+            "--odometry-scale",
+            "0",
+            "--pose-graph-start",
+            "false",
+            "-o",
+            s(&off),
+        ],
+    ]
+    .concat());
+    let (g_on, g_off) = (graph_of(&on), graph_of(&off));
+    assert!(has_k0(&g_on) && !has_k0(&g_off));
+    // The same measurements, but the pose-graph start moves the initial poses.
+    assert_eq!(
+        g_on["factors"].as_array().unwrap().len(),
+        g_off["factors"].as_array().unwrap().len() + 1
+    );
+    assert_ne!(pose(&g_on, "x40"), pose(&g_off, "x40"));
+    // `--pose-graph-start` alone still means true.
+    let flag = dir.join("flag");
+    ok(&[&base[..], &["--pose-graph-start", "-o", s(&flag)]].concat());
+    assert_eq!(pose(&graph_of(&flag), "x40"), pose(&g_on, "x40"));
+    // The cap can be lifted; both solves converge on this short row.
+    for cap in ["3", "inf"] {
+        let out: serde_json::Value = serde_json::from_str(&ok(&[
+            "optimize",
+            s(&on.join("graph.json")),
+            "--max-stalk-step",
+            cap,
+            "--json",
+            "-o",
+            s(&dir.join(format!("cap-{cap}.json"))),
+        ]))
+        .unwrap();
+        assert!(
+            out["termination"]
+                .as_str()
+                .unwrap()
+                .starts_with("converged"),
+            "{out}"
+        );
+    }
+    assert!(err(&[
+        &base[..],
+        &["--odometry-scale=-0.1", "-o", s(&dir.join("bad"))]
+    ]
+    .concat())
+    .contains("--odometry-scale"));
+    assert!(
+        err(&["optimize", s(&on.join("graph.json")), "--max-stalk-step=-1"])
+            .contains("--max-stalk-step")
+    );
+}

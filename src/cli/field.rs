@@ -16,7 +16,6 @@ use crate::mapping::{parse_kinds, run, Config, MapResult};
 use crate::run_folder::RunFolder;
 use crate::sim::recording::{self, RecordOptions};
 use crate::sim::{Scenario, Truth};
-use crate::solvers::SolverOptions;
 
 #[derive(Args)]
 pub struct SimulateArgs {
@@ -50,14 +49,14 @@ pub struct SimulateArgs {
     /// The convex estimator's total-variation weight (px per metre of step).
     #[arg(long, default_value_t = 50.0)]
     sfm_tv_weight: f64,
-    /// Make the odometry's scale error a variable `k0` with a zero-mean prior
-    /// of this 1-σ (e.g. 0.03 for 3 %).
-    #[arg(long, value_name = "SIGMA")]
-    odometry_scale: Option<f64>,
+    /// The odometry's scale error is a variable `k0` with a zero-mean prior of
+    /// this 1-σ (0.03 = 3 %); 0 keeps the scale fixed.
+    #[arg(long, value_name = "SIGMA", default_value_t = crate::frontend::builder::DEFAULT_ODOMETRY_SCALE_SIGMA)]
+    odometry_scale: f64,
     /// Start the joint solve from the pose-graph solution of the odometry, the
-    /// prior and GNSS (stalks and planes placed from it); the paper's estimate
-    /// keeps the raw odometry chain.
-    #[arg(long)]
+    /// prior and GNSS (stalks and planes placed from it); `false` starts from
+    /// the raw odometry chain, which the paper's estimate always uses.
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
     pose_graph_start: bool,
     /// Every camera's intrinsics: d435 (640×480, the default), d435-424x240,
     /// or terrasentia (the real rover's rectified 832×468 camera).
@@ -223,6 +222,12 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
         let [x, y, z] = parse_offset(o)?;
         scenario.set(&format!("run.offset=[{x:?}, {y:?}, {z:?}]"))?;
     }
+    if !(args.odometry_scale.is_finite() && args.odometry_scale >= 0.0) {
+        bail!(
+            "--odometry-scale must be a 1-σ ≥ 0 (0 keeps the scale fixed), not {}",
+            args.odometry_scale
+        );
+    }
     let convex = |data| {
         SfmEstimator::Convex(ConvexOptions {
             data,
@@ -232,7 +237,7 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
     let options = BuilderOptions {
         segment_m: args.segment_m,
         refine_extrinsics: args.refine_extrinsics,
-        odometry_scale_sigma: args.odometry_scale,
+        odometry_scale_sigma: (args.odometry_scale > 0.0).then_some(args.odometry_scale),
         pose_graph_start: args.pose_graph_start,
         sfm_estimator: match args.sfm_estimator {
             SfmArg::Ransac => SfmEstimator::Ransac,
@@ -530,7 +535,7 @@ pub fn ablation_rows(
                 name,
                 config,
                 &selection,
-                &SolverOptions::default(),
+                &crate::mapping::joint_solver_options(),
                 false,
             )
             .map_err(|e| e.to_string())

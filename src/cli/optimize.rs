@@ -38,9 +38,10 @@ pub struct OptimizeArgs {
     /// LM damping matrix: λ·I (levenberg) or λ·diag(JᵀJ) (marquardt, from λ₀ = 1e-4).
     #[arg(long, value_enum, default_value = "levenberg")]
     damping: DampingArg,
-    /// Shorten any LM step that would move a stalk farther than this (m).
-    #[arg(long, value_name = "M")]
-    max_stalk_step: Option<f64>,
+    /// Shorten any LM step that would move a stalk farther than this (m);
+    /// `inf` for no limit.
+    #[arg(long, value_name = "M", default_value_t = crate::mapping::DEFAULT_MAX_STALK_STEP_M)]
+    max_stalk_step: f64,
     /// Stop when a step lowers the cost by less than this fraction.
     #[arg(long, default_value_t = 1e-6)]
     relative_tolerance: f64,
@@ -193,7 +194,7 @@ fn solve_one(
             LinearArg::Cholesky => LinearSolverKind::Cholesky,
             LinearArg::Schur => LinearSolverKind::Schur,
         },
-        max_point_step: args.max_stalk_step,
+        max_point_step: (args.max_stalk_step != f64::INFINITY).then_some(args.max_stalk_step),
         relative_tolerance: args.relative_tolerance,
         damping: match args.damping {
             DampingArg::Levenberg => Damping::Levenberg,
@@ -203,7 +204,7 @@ fn solve_one(
             DampingArg::Levenberg => SolverOptions::default().initial_lambda,
             DampingArg::Marquardt => 1e-4,
         },
-        ..SolverOptions::default()
+        ..crate::mapping::joint_solver_options()
     };
     let result = run(
         &file,
@@ -233,6 +234,12 @@ fn solve_one(
 pub fn optimize_command(args: OptimizeArgs) -> anyhow::Result<()> {
     if args.jobs == 0 {
         bail!("-j must be at least 1");
+    }
+    if !(args.max_stalk_step > 0.0) {
+        bail!(
+            "--max-stalk-step must be a length > 0 in metres (inf for no limit), not {}",
+            args.max_stalk_step
+        );
     }
     let names: Vec<String> = args.graphs.iter().map(|g| run_name(g)).collect();
     let outs = outputs(&args, &names)?;

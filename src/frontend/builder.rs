@@ -48,6 +48,9 @@ pub struct BuilderOptions {
     pub sfm: SfmOptions,
     /// With `Some(σ)`, the odometry's scale error is a variable `k0` (translation
     /// × (1 + k0)) with a zero-mean prior of this 1-σ; `None` keeps it fixed at 0.
+    /// Default 3 %: wheel odometry's scale is off by a percent or two, which over
+    /// a long row the joint solve otherwise pays for by bending the trajectory
+    /// (README, "Field scale").
     pub odometry_scale_sigma: Option<f64>,
     /// How each frame pair's d_p is estimated: the paper's RANSAC per pair, or
     /// the convex L1/Huber + total-variation fit of all pairs of a side at once.
@@ -64,6 +67,9 @@ pub struct BuilderOptions {
     /// (`--config paper`) always uses the raw chain.
     pub pose_graph_start: bool,
 }
+
+/// The default 1-σ of the odometry's scale error `k0`.
+pub const DEFAULT_ODOMETRY_SCALE_SIGMA: f64 = 0.03;
 
 /// The odometry's scale error, when it is a variable.
 pub const ODOMETRY_SCALE: crate::graph::TypedKey<f64> = crate::graph::TypedKey::new('k', 0);
@@ -94,10 +100,10 @@ impl Default for BuilderOptions {
             sfm_kernel: Some(RobustKernel::Huber(1.345)),
             sfm: SfmOptions::default(),
             sfm_estimator: SfmEstimator::Ransac,
-            odometry_scale_sigma: None,
+            odometry_scale_sigma: Some(DEFAULT_ODOMETRY_SCALE_SIGMA),
             refine_extrinsics: false,
             extrinsic_sigmas: [0.01; 6],
-            pose_graph_start: false,
+            pose_graph_start: true,
         }
     }
 }

@@ -299,6 +299,19 @@ fn stalk_plane_keys(file: &GraphFile) -> BTreeMap<Key, (Key, f64)> {
 }
 
 /// Runs `config` on a graph file.
+/// The longest move of a stalk in one LM step by default (m): a step that would
+/// throw a stalk farther is shortened (README, "Field scale": without it, stalks
+/// thrown by an early large step lose their boxes to the Cauchy kernel).
+pub const DEFAULT_MAX_STALK_STEP_M: f64 = 3.0;
+
+/// The solver settings the joint configuration uses unless told otherwise.
+pub fn joint_solver_options() -> SolverOptions {
+    SolverOptions {
+        max_point_step: Some(DEFAULT_MAX_STALK_STEP_M),
+        ..SolverOptions::default()
+    }
+}
+
 pub fn run(
     file: &GraphFile,
     graph_name: &str,
