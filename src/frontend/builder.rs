@@ -41,8 +41,13 @@ pub struct BuilderOptions {
     /// Floor on the SfM distance's 1-σ (m): its own estimate sees only the few
     /// stalks in view, whose lateral scatter (≈2.5 cm) it cannot average out.
     pub sfm_sigma_floor: f64,
-    /// Default Cauchy(3): redescending, so boxes of a neighbouring stalk or weed
+    /// Default Cauchy(8): redescending, so boxes of a neighbouring stalk or weed
     /// that the tracker put in the wrong track lose their pull (Huber's stays).
+    /// Its width is 8σ because a true box's centre scatters far more than its
+    /// edges' 3 px jitter (occlusion, lean, sway; the mean whitened residual at the
+    /// solution is ≈ 3σ): with Cauchy(3) a typical inlier sat at the kernel's knee,
+    /// where IRLS over-states the curvature, and long rows converged slowly
+    /// (README, "Field scale").
     pub detection_kernel: Option<RobustKernel>,
     pub sfm_kernel: Option<RobustKernel>,
     pub sfm: SfmOptions,
@@ -96,7 +101,7 @@ impl Default for BuilderOptions {
             parallel_sigmas: [0.02, 0.03],
             smoothness_sigmas: [0.02, 0.01],
             sfm_sigma_floor: 0.025,
-            detection_kernel: Some(RobustKernel::Cauchy(3.0)),
+            detection_kernel: Some(RobustKernel::Cauchy(8.0)),
             sfm_kernel: Some(RobustKernel::Huber(1.345)),
             sfm: SfmOptions::default(),
             sfm_estimator: SfmEstimator::Ransac,
