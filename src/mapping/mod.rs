@@ -298,7 +298,6 @@ fn stalk_plane_keys(file: &GraphFile) -> BTreeMap<Key, (Key, f64)> {
     out
 }
 
-/// Runs `config` on a graph file.
 /// The longest move of a stalk in one LM step by default (m): a step that would
 /// throw a stalk farther is shortened (README, "Field scale": without it, stalks
 /// thrown by an early large step lose their boxes to the Cauchy kernel).
@@ -312,6 +311,7 @@ pub fn joint_solver_options() -> SolverOptions {
     }
 }
 
+/// Runs `config` on a graph file.
 pub fn run(
     file: &GraphFile,
     graph_name: &str,

@@ -246,21 +246,19 @@ pub fn optimize(
             // is linearized only once taken.
             let t = Instant::now();
             let candidate = ne.retract(&state, &delta);
-            let candidate_cost = if after_rejection {
-                match ne.cost(graph, &candidate) {
-                    Ok(c) if c.is_finite() => c,
-                    Ok(_) | Err(SolverError::NonFinite { .. }) => f64::INFINITY,
-                    Err(e) => return Err(e),
-                }
+            let evaluated = if after_rejection {
+                ne.cost(graph, &candidate)
             } else {
                 std::mem::swap(&mut ne.hessian, &mut kept.hessian);
                 std::mem::swap(&mut ne.gradient, &mut kept.gradient);
                 kept.cost = cost;
-                match ne.linearize(graph, &candidate) {
-                    Ok(()) => ne.cost,
-                    Err(SolverError::NonFinite { .. }) => f64::INFINITY,
-                    Err(e) => return Err(e),
-                }
+                ne.linearize(graph, &candidate).map(|()| ne.cost)
+            };
+            // A candidate the factors cannot evaluate finitely is a rejected step.
+            let candidate_cost = match evaluated {
+                Ok(c) if c.is_finite() => c,
+                Ok(_) | Err(SolverError::NonFinite { .. }) => f64::INFINITY,
+                Err(e) => return Err(e),
             };
             SolveReport::add(&mut report.linearize_seconds, t.elapsed());
 

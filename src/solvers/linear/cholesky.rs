@@ -223,12 +223,9 @@ fn lower_triangle(col_ptr: &[usize], row_idx: &[usize]) -> (Vec<usize>, Vec<usiz
     // Upper entry (i, j) is lower entry (j, i); walking j upwards keeps each lower
     // column's rows sorted.
     for j in 0..n {
-        for (k, &i) in row_idx
-            .iter()
-            .enumerate()
-            .take(col_ptr[j + 1])
-            .skip(col_ptr[j])
-        {
+        let start = col_ptr[j];
+        for (offset, &i) in row_idx[start..col_ptr[j + 1]].iter().enumerate() {
+            let k = start + offset;
             lower_rows[next[i]] = j;
             gather[next[i]] = k;
             next[i] += 1;
@@ -262,7 +259,8 @@ mod tests {
             .collect();
         let p = BlockPattern::new(dims, pairs);
         let n = p.size();
-        // A = MᵀM + n·I from a pseudo-random M restricted to the pattern.
+        // Pseudo-random symmetric entries on the pattern plus n·I: diagonally
+        // dominant, hence positive definite.
         let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
         let (cp, ri) = (p.col_ptr(), p.row_idx());
         for j in 0..n {
