@@ -71,11 +71,15 @@ fn costs_follow_gtsams_convention_on_files_it_scored() {
 }
 
 /// Three real files (intel, MIT, CSAIL) and one synthetic, from the file's guess:
-/// the final cost equals GTSAM 4.3 LM's to 1e-6 relative.
+/// the final cost equals GTSAM 4.3 LM's to 1e-6 relative. MIT's solve passes over
+/// a λ whose step would have repeated a rejected one, and still lands there.
 #[test]
 fn real_files_reach_gtsams_costs() {
     for name in ["intel.g2o", "MIT.g2o", "CSAIL.g2o", "smallGrid3D.g2o"] {
         let (_, solution) = solve_file(&dataset(name), false);
+        if name == "MIT.g2o" {
+            assert!(solution.report.skipped_trials >= 1, "{}", solution.report);
+        }
         let gtsam = reference(name, "gtsam_lm");
         let cost = solution.report.final_cost;
         assert!(

@@ -109,6 +109,9 @@ pub struct SolveSummary {
     /// Linear solves tried (accepted steps and rejected ones).
     #[serde(default)]
     pub linear_solves: usize,
+    /// λ values passed over after a rejection (their step would repeat it).
+    #[serde(default)]
+    pub skipped_trials: usize,
     /// Cost after each accepted step, from the initial one.
     #[serde(default)]
     pub cost_history: Vec<f64>,
@@ -405,6 +408,7 @@ pub fn run(
                 initial_cost: report.initial_cost,
                 final_cost: report.final_cost,
                 linear_solves: report.linear_solves,
+                skipped_trials: report.skipped_trials,
                 cost_history: report.cost_history.clone(),
                 linearize_seconds: report.linearize_seconds,
                 symbolic_seconds: report.symbolic_seconds,

@@ -38,6 +38,19 @@ struct Kept {
 const MIN_DIAGONAL: f64 = 1e-6;
 const MAX_DIAGONAL: f64 = 1e32;
 
+/// A raised λ whose step provably differs from a rejected one by less than this
+/// fraction (in the damping metric) is passed over without a factorization.
+const SAME_STEP: f64 = 1e-3;
+
+/// ‖x‖ in the damping metric, √(Σ dₖ·xₖ²).
+fn scaled_norm(x: &[f64], scaling: &[f64]) -> f64 {
+    x.iter()
+        .zip(scaling)
+        .map(|(v, s)| s * v * v)
+        .sum::<f64>()
+        .sqrt()
+}
+
 pub(crate) fn pivot_error(
     graph: &FactorGraph,
     ne: &NormalEquations,
@@ -129,6 +142,9 @@ pub fn optimize(
     let mut damped = vec![0.0; ne.hessian.len()];
     let mut delta = vec![0.0; n];
     let mut scaling = vec![0.0; n];
+    // The last solved step before any shortening, and scratch for its sensitivity.
+    let mut velocity = vec![0.0; n];
+    let mut sensitivity = vec![0.0; n];
     let mut lambda = options.initial_lambda;
     let mut nu = 2.0;
     let mut kept = Kept {
@@ -197,6 +213,7 @@ pub fn optimize(
             linear
                 .solve_in_place(&ne.pattern, &mut delta)
                 .map_err(|e| pivot_error(graph, &ne, e))?;
+            velocity.copy_from_slice(&delta);
             SolveReport::add(&mut report.solve_seconds, t.elapsed());
 
             // Decrease predicted by the linear model: ½·δᵀ(λ·D·δ − g) (LM) or −½·gᵀδ (GN).
@@ -293,9 +310,31 @@ pub fn optimize(
             if options.method == Method::GaussNewton {
                 break 'outer Termination::CostIncreased;
             }
-            raise(&mut lambda, &mut nu, options.lambda_schedule);
-            if lambda > options.max_lambda {
-                break 'outer Termination::NoDecrease;
+            // Raising λ to λ' changes the step by at most (λ' − λ)·‖(H + λD)⁻¹·D·δ‖_D:
+            // in the eigenbasis of the damped system each component of δ shrinks by
+            // (λ' − λ)/(μ + λ') ≤ (λ' − λ)/(μ + λ). Far below the spectrum the next
+            // tries repeat the rejected step (a long first step at tiny λ takes
+            // several), so λ goes past them without factorizing, one solve with the
+            // factorization at hand instead. The λ sequence is the schedule's own.
+            let rejected_lambda = lambda;
+            for ((w, d), s) in sensitivity.iter_mut().zip(&velocity).zip(&scaling) {
+                *w = s * d;
+            }
+            let t = Instant::now();
+            linear
+                .solve_in_place(&ne.pattern, &mut sensitivity)
+                .map_err(|e| pivot_error(graph, &ne, e))?;
+            SolveReport::add(&mut report.solve_seconds, t.elapsed());
+            let rate = scaled_norm(&sensitivity, &scaling) / scaled_norm(&velocity, &scaling);
+            loop {
+                raise(&mut lambda, &mut nu, options.lambda_schedule);
+                if lambda > options.max_lambda {
+                    break 'outer Termination::NoDecrease;
+                }
+                if !((lambda - rejected_lambda) * rate < SAME_STEP) {
+                    break;
+                }
+                report.skipped_trials += 1;
             }
         };
         report.iterations += 1;
@@ -318,4 +357,49 @@ pub fn optimize(
         values: ne.values(&state),
         report,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    /// The bound behind skipped trials, on random SPD systems with an identity and
+    /// a Marquardt-like damping matrix: ‖δ(λ') − δ(λ)‖_D ≤ (λ' − λ)·‖(H + λD)⁻¹·D·δ(λ)‖_D,
+    /// and tight as λ' → λ (it is the first-order change).
+    #[test]
+    fn a_raised_lambda_moves_the_step_no_more_than_the_bound() {
+        let n = 8;
+        let a = DMatrix::<f64>::from_fn(n, n, |i, j| ((i * 7 + j * 13) % 11) as f64 / 11.0 - 0.4);
+        // Eigenvalues spread over six decades, as in a long row's system.
+        let spread =
+            DMatrix::<f64>::from_diagonal(&DVector::from_fn(n, |i, _| 10f64.powi(i as i32 - 4)));
+        let q = a.clone().qr().q();
+        let h = &q * spread * q.transpose();
+        let g = DVector::<f64>::from_fn(n, |i, _| (i as f64 * 0.9).cos());
+        for d in [DVector::from_element(n, 1.0), h.diagonal()] {
+            let dm = DMatrix::from_diagonal(&d);
+            let step = |lambda: f64| -(&h + &dm * lambda).cholesky().unwrap().solve(&g);
+            let norm = |x: &DVector<f64>| scaled_norm(x.as_slice(), d.as_slice());
+            for lambda in [1e-9, 1e-5, 1e-2] {
+                let delta = step(lambda);
+                let w = (&h + &dm * lambda)
+                    .cholesky()
+                    .unwrap()
+                    .solve(&(&dm * &delta));
+                let rate = norm(&w);
+                // Close to λ the two solves nearly cancel: compare to 1 %.
+                let near = norm(&(step(lambda * 1.001) - &delta)) / (0.001 * lambda * rate);
+                assert!(
+                    (near - 1.0).abs() < 1e-2,
+                    "not the first-order change: {near}"
+                );
+                for raised in [lambda * 2.0, lambda * 1e3, lambda * 1e6] {
+                    let change = norm(&(step(raised) - &delta));
+                    let bound = (raised - lambda) * rate;
+                    assert!(change <= bound * (1.0 + 1e-9), "{change} > {bound}");
+                }
+            }
+        }
+    }
 }

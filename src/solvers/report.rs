@@ -81,6 +81,9 @@ pub struct SolveReport {
     pub iterations: usize,
     /// Linear solves tried, accepted or not.
     pub linear_solves: usize,
+    /// LM: λ values passed over after a rejection because their step would have
+    /// repeated the rejected one (within 0.1 %).
+    pub skipped_trials: usize,
     /// Cost after each accepted step, starting with the initial cost.
     pub cost_history: Vec<f64>,
     pub variables: usize,
@@ -110,6 +113,7 @@ impl SolveReport {
             final_cost: f64::NAN,
             iterations: 0,
             linear_solves: 0,
+            skipped_trials: 0,
             cost_history: Vec::new(),
             variables: 0,
             unknowns: 0,
@@ -144,8 +148,12 @@ impl fmt::Display for SolveReport {
         writeln!(f, "{} — {}", self.method, self.termination)?;
         writeln!(
             f,
-            "cost {:.9e} -> {:.9e} in {} iterations ({} linear solves)",
-            self.initial_cost, self.final_cost, self.iterations, self.linear_solves
+            "cost {:.9e} -> {:.9e} in {} iterations ({} linear solves, {} repeated trials skipped)",
+            self.initial_cost,
+            self.final_cost,
+            self.iterations,
+            self.linear_solves,
+            self.skipped_trials
         )?;
         writeln!(
             f,
