@@ -139,7 +139,8 @@ pub fn optimize(
     report.initial_cost = cost;
     report.cost_history.push(cost);
     let n = ne.pattern.size();
-    let mut damped = vec![0.0; ne.hessian.len()];
+    // λ·D, added to the diagonal as the system is factorized.
+    let mut damping_shift = vec![0.0; n];
     let mut delta = vec![0.0; n];
     let mut scaling = vec![0.0; n];
     // The last solved step before any shortening, and scratch for its sensitivity.
@@ -175,13 +176,15 @@ pub fn optimize(
         let mut after_rejection = false;
         let (new_values, new_cost) = loop {
             let t = Instant::now();
-            damped.copy_from_slice(&ne.hessian);
-            if options.method == Method::LevenbergMarquardt {
-                for (k, s) in scaling.iter().enumerate() {
-                    damped[ne.pattern.diagonal_index(k)] += lambda * s;
+            let shift = if options.method == Method::LevenbergMarquardt {
+                for (d, s) in damping_shift.iter_mut().zip(&scaling) {
+                    *d = lambda * s;
                 }
-            }
-            let factorized = linear.factorize(&ne.pattern, &damped);
+                Some(&damping_shift[..])
+            } else {
+                None
+            };
+            let factorized = linear.factorize(&ne.pattern, &ne.hessian, shift);
             SolveReport::add(&mut report.factorize_seconds, t.elapsed());
             report.linear_solves += 1;
             if let Err(e) = factorized {

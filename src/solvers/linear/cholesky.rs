@@ -43,9 +43,11 @@ pub struct SparseCholesky {
     /// (simplicial) or the lower one (supernodal).
     structure: SymbolicSparseColMat<usize>,
     side: Side,
-    /// Supernodal only: `lower_values[k] = values[gather[k]]`.
+    /// Supernodal only: `values_copy[k] = values[gather[k]]`.
     gather: Vec<usize>,
-    lower_values: Vec<f64>,
+    /// The values faer factorizes when they are not the caller's own: the lower
+    /// triangle (supernodal), or the upper one with a diagonal shift (simplicial).
+    values_copy: Vec<f64>,
     l_values: Vec<f64>,
     mem: MemBuffer,
     par: Par,
@@ -126,13 +128,13 @@ impl SparseCholesky {
             symbolic.solve_in_place_scratch::<f64>(3, par),
         ]);
         let l_values = vec![0.0; symbolic.len_val()];
-        let lower_values = vec![0.0; gather.len()];
+        let values_copy = vec![0.0; gather.len()];
         Ok(SparseCholesky {
             symbolic,
             structure,
             side,
             gather,
-            lower_values,
+            values_copy,
             l_values,
             mem: MemBuffer::new(req),
             par,
@@ -143,14 +145,40 @@ impl SparseCholesky {
     /// Numeric LLᵀ of the matrix whose upper triangle (in the pattern's order) is
     /// `values`.
     pub fn factorize(&mut self, values: &[f64]) -> Result<(), CholeskyError> {
+        self.factorize_shifted(values, None)
+    }
+
+    /// Numeric LLᵀ of that matrix plus diag(`shift`) (LM's damping). The shift is
+    /// added in the copy the supernodal path makes anyway, so the caller need not
+    /// copy a damped matrix of its own.
+    pub fn factorize_shifted(
+        &mut self,
+        values: &[f64],
+        shift: Option<&[f64]>,
+    ) -> Result<(), CholeskyError> {
         self.factorized = false;
-        let values = if self.side == Side::Lower {
-            for (v, &k) in self.lower_values.iter_mut().zip(&self.gather) {
-                *v = values[k];
+        let col_ptr = self.structure.col_ptr();
+        let values = match (self.side, shift) {
+            (Side::Lower, _) => {
+                for (v, &k) in self.values_copy.iter_mut().zip(&self.gather) {
+                    *v = values[k];
+                }
+                // Rows are sorted: the diagonal is a lower column's first entry.
+                for (j, s) in shift.into_iter().flatten().enumerate() {
+                    self.values_copy[col_ptr[j]] += s;
+                }
+                &self.values_copy[..]
             }
-            &self.lower_values[..]
-        } else {
-            values
+            (_, None) => values,
+            (_, Some(shift)) => {
+                self.values_copy.clear();
+                self.values_copy.extend_from_slice(values);
+                // ... and an upper column's last.
+                for (j, s) in shift.iter().enumerate() {
+                    self.values_copy[col_ptr[j + 1] - 1] += s;
+                }
+                &self.values_copy[..]
+            }
         };
         let a = SparseColMatRef::new(self.structure.as_ref(), values);
         let result = self.symbolic.factorize_numeric_llt::<f64>(
@@ -248,7 +276,8 @@ mod tests {
         failed_pivot_case(dims);
     }
 
-    /// Both layouts solve a coupled SPD system as a dense Cholesky does.
+    /// Both layouts solve a coupled SPD system as a dense Cholesky does, with and
+    /// without a diagonal shift.
     #[test]
     fn simplicial_and_supernodal_match_a_dense_solve() {
         let nb = SUPERNODAL_MIN_SIZE / 6 + 10;
@@ -283,19 +312,31 @@ mod tests {
             .cholesky()
             .unwrap()
             .solve(&nalgebra::DVector::from_column_slice(&b));
+        // With a diagonal shift (LM's damping) added as the values are copied.
+        let shift: Vec<f64> = (0..n).map(|k| 1.0 + (k % 5) as f64).collect();
+        let mut shifted = dense.clone();
+        for (k, s) in shift.iter().enumerate() {
+            shifted[(k, k)] += s;
+        }
+        let expected_shifted = shifted
+            .cholesky()
+            .unwrap()
+            .solve(&nalgebra::DVector::from_column_slice(&b));
         for mut chol in [
             SparseCholesky::new(&p, 1).unwrap(),
             SparseCholesky::new_simplicial(&p).unwrap(),
         ] {
-            chol.factorize(&values).unwrap();
-            let mut x = b.clone();
-            chol.solve_in_place(&mut x, 1).unwrap();
-            let err = x
-                .iter()
-                .zip(expected.iter())
-                .map(|(a, e)| (a - e).abs())
-                .fold(0.0, f64::max);
-            assert!(err < 1e-12, "{err}");
+            for (shift, expected) in [(None, &expected), (Some(&shift[..]), &expected_shifted)] {
+                chol.factorize_shifted(&values, shift).unwrap();
+                let mut x = b.clone();
+                chol.solve_in_place(&mut x, 1).unwrap();
+                let err = x
+                    .iter()
+                    .zip(expected.iter())
+                    .map(|(a, e)| (a - e).abs())
+                    .fold(0.0, f64::max);
+                assert!(err < 1e-12, "{err}");
+            }
         }
     }
 

@@ -51,15 +51,17 @@ impl LinearSolver {
         })
     }
 
-    /// Factorizes the matrix whose upper triangle in `pattern`'s layout is `values`.
+    /// Factorizes the matrix whose upper triangle in `pattern`'s layout is
+    /// `values`, plus diag(`shift`) when given (LM's damping).
     pub fn factorize(
         &mut self,
         pattern: &BlockPattern,
         values: &[f64],
+        shift: Option<&[f64]>,
     ) -> Result<(), CholeskyError> {
         match self {
-            LinearSolver::Cholesky(c) => c.factorize(values),
-            LinearSolver::Schur(s) => s.factorize(pattern, values),
+            LinearSolver::Cholesky(c) => c.factorize_shifted(values, shift),
+            LinearSolver::Schur(s) => s.factorize(pattern, values, shift),
         }
     }
 

@@ -55,6 +55,8 @@ pub struct SchurComplement {
     w: Vec<f64>,
     c_inverse: Vec<Matrix3<f64>>,
     x_reduced: Vec<f64>,
+    /// The full values plus a diagonal shift, when one is asked for.
+    shifted: Vec<f64>,
     factorized: bool,
 }
 
@@ -188,6 +190,7 @@ impl SchurComplement {
             b_index,
             block: vec![0.0; dims.iter().map(|d| d * d).max().unwrap_or(0)],
             w: vec![0.0; w_len],
+            shifted: Vec::new(),
             factorized: false,
         })
     }
@@ -203,8 +206,35 @@ impl SchurComplement {
     }
 
     /// Forms S from the full matrix `values` (upper triangle in `full`'s layout)
-    /// and factorizes it. A failed pivot is reported in the full numbering.
-    pub fn factorize(&mut self, full: &BlockPattern, values: &[f64]) -> Result<(), CholeskyError> {
+    /// plus diag(`shift`) when given, and factorizes it. A failed pivot is
+    /// reported in the full numbering.
+    pub fn factorize(
+        &mut self,
+        full: &BlockPattern,
+        values: &[f64],
+        shift: Option<&[f64]>,
+    ) -> Result<(), CholeskyError> {
+        let mut shifted = std::mem::take(&mut self.shifted);
+        let result = match shift {
+            None => self.factorize_unshifted(full, values),
+            Some(shift) => {
+                shifted.clear();
+                shifted.extend_from_slice(values);
+                for (k, s) in shift.iter().enumerate() {
+                    shifted[full.diagonal_index(k)] += s;
+                }
+                self.factorize_unshifted(full, &shifted)
+            }
+        };
+        self.shifted = shifted;
+        result
+    }
+
+    fn factorize_unshifted(
+        &mut self,
+        full: &BlockPattern,
+        values: &[f64],
+    ) -> Result<(), CholeskyError> {
         self.factorized = false;
         self.s.iter_mut().for_each(|v| *v = 0.0);
         for &(f, r) in &self.copy {
@@ -388,12 +418,20 @@ mod tests {
         let mut schur = SchurComplement::new(&p, &candidate).unwrap();
         // 7 and 8 are coupled: one of them stays.
         assert_eq!(schur.landmark_count(), 4);
-        schur.factorize(&p, &values).unwrap();
         let b = DVector::from_fn(n, |_, _| next());
-        let mut x = b.as_slice().to_vec();
-        schur.solve_in_place(&p, &mut x).unwrap();
-        let expected = dense.lu().solve(&b).unwrap();
-        let err = (DVector::from_column_slice(&x) - expected).amax();
-        assert!(err < 1e-10, "{err}");
+        // Plain, then with LM's diagonal shift (landmark and reduced blocks alike).
+        let shift: Vec<f64> = (0..n).map(|k| 0.1 + 0.05 * k as f64).collect();
+        for shift in [None, Some(&shift[..])] {
+            schur.factorize(&p, &values, shift).unwrap();
+            let mut x = b.as_slice().to_vec();
+            schur.solve_in_place(&p, &mut x).unwrap();
+            let mut a = dense.clone();
+            for (k, s) in shift.into_iter().flatten().enumerate() {
+                a[(k, k)] += s;
+            }
+            let expected = a.lu().solve(&b).unwrap();
+            let err = (DVector::from_column_slice(&x) - expected).amax();
+            assert!(err < 1e-10, "{err}");
+        }
     }
 }
