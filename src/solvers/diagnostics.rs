@@ -4,7 +4,7 @@
 
 use std::collections::BTreeSet;
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, Matrix3, Matrix6, SymmetricEigen};
 
 use super::normal_equations::NormalEquations;
 use super::SolverError;
@@ -28,22 +28,29 @@ pub fn check_structure(
     fixed: &BTreeSet<Key>,
 ) -> Result<(), SolverError> {
     graph.validate()?;
-    let mut used = BTreeSet::new();
+    // Sorted keys and flags, not sets: a field-scale graph has 10⁵ factor keys.
+    let keys: Vec<Key> = values.keys().collect();
+    let mut used = vec![false; keys.len()];
     for entry in graph.entries() {
         for k in entry.factor.keys() {
-            let v = values.value(*k).ok_or(SolverError::MissingValue(*k))?;
-            if !v.is_finite() {
-                return Err(SolverError::NonFinite {
-                    what: format!("variable {k} has a non-finite value"),
-                });
+            let i = keys
+                .binary_search(k)
+                .map_err(|_| SolverError::MissingValue(*k))?;
+            if !used[i] {
+                let v = values.value(*k).ok_or(SolverError::MissingValue(*k))?;
+                if !v.is_finite() {
+                    return Err(SolverError::NonFinite {
+                        what: format!("variable {k} has a non-finite value"),
+                    });
+                }
+                used[i] = true;
             }
-            used.insert(*k);
         }
     }
-    for k in values.keys() {
-        if !fixed.contains(&k) && !used.contains(&k) {
+    for (k, used) in keys.iter().zip(&used) {
+        if !fixed.contains(k) && !used {
             return Err(SolverError::Unconstrained {
-                key: k,
+                key: *k,
                 detail: "no factor involves it".into(),
             });
         }
@@ -109,6 +116,32 @@ fn check_gauge(
     Ok(())
 }
 
+/// The largest variable (a bundle-adjustment camera has 9 dimensions).
+const MAX_BLOCK: usize = 9;
+
+/// Eigenvalues of the leading d×d of a symmetric block into `out[..d]`, with
+/// fixed-size decompositions for the common sizes (no allocation per variable).
+fn block_eigenvalues(block: &[[f64; MAX_BLOCK]; MAX_BLOCK], d: usize, out: &mut [f64]) {
+    match d {
+        3 => out[..3].copy_from_slice(
+            SymmetricEigen::new(Matrix3::from_fn(|i, j| block[i][j]))
+                .eigenvalues
+                .as_slice(),
+        ),
+        6 => out[..6].copy_from_slice(
+            SymmetricEigen::new(Matrix6::from_fn(|i, j| block[i][j]))
+                .eigenvalues
+                .as_slice(),
+        ),
+        _ => out[..d].copy_from_slice(
+            DMatrix::from_fn(d, d, |i, j| block[i][j])
+                .symmetric_eigen()
+                .eigenvalues
+                .as_slice(),
+        ),
+    }
+}
+
 /// After the first linearization: a direction of a variable that no residual
 /// depends on shows as a zero eigenvalue of its diagonal block of JᵀJ.
 pub fn check_rank(graph: &FactorGraph, ne: &NormalEquations) -> Result<(), SolverError> {
@@ -117,23 +150,29 @@ pub fn check_rank(graph: &FactorGraph, ne: &NormalEquations) -> Result<(), Solve
     for (b, &var) in ne.variable_of_block.iter().enumerate() {
         let key = &ne.keys[var];
         let d = dims[b];
-        let mut block = DMatrix::zeros(d, d);
+        let mut block = [[0.0; MAX_BLOCK]; MAX_BLOCK];
+        if d > MAX_BLOCK {
+            return Err(SolverError::Internal(format!(
+                "variable {key} has {d} dimensions; at most {MAX_BLOCK} are supported"
+            )));
+        }
         // The diagonal block ends every scalar column of its block column.
         for j in 0..d {
             let col = offsets[b] + j;
             let end = pattern.col_ptr()[col + 1];
             let start = end - (j + 1);
             for (i, p) in (start..end).enumerate() {
-                block[(i, j)] = ne.hessian[p];
-                block[(j, i)] = ne.hessian[p];
+                block[i][j] = ne.hessian[p];
+                block[j][i] = ne.hessian[p];
             }
         }
-        let eig = block.symmetric_eigen();
-        let max = eig.eigenvalues.amax();
-        let min = eig.eigenvalues.min();
+        let mut eigenvalues = [0.0; MAX_BLOCK];
+        block_eigenvalues(&block, d, &mut eigenvalues);
+        let eigenvalues = &eigenvalues[..d];
+        let max = eigenvalues.iter().fold(0.0f64, |m, l| m.max(l.abs()));
+        let min = eigenvalues.iter().fold(f64::INFINITY, |m, &l| m.min(l));
         if !(max > 0.0) || min <= 1e-14 * max {
-            let deficient = eig
-                .eigenvalues
+            let deficient = eigenvalues
                 .iter()
                 .filter(|&&l| l <= 1e-14 * max.max(0.0))
                 .count();

@@ -27,7 +27,9 @@ struct FactorLayout {
     slots: Vec<(usize, usize, BlockSlot)>,
 }
 
-/// Per-factor scratch reused across iterations.
+/// Scratch for linearizing a factor, reused across iterations: one per factor
+/// with a thread pool, else one per factor shape (residual and Jacobian sizes),
+/// which keeps the Jacobians of a whole graph out of memory on one thread.
 struct Workspace {
     whitened: Whitened,
     /// JᵀJ (upper triangle, column-major) and Jᵀr of this factor (all its
@@ -36,6 +38,26 @@ struct Workspace {
     gradient: Vec<f64>,
     /// Residual buffer for cost-only evaluation.
     residual: DVector<f64>,
+}
+
+impl Workspace {
+    fn new(rows: usize, cols: usize, own_normal_blocks: bool) -> Self {
+        let (hessian, gradient) = if own_normal_blocks {
+            (vec![0.0; cols * cols], vec![0.0; cols])
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        Workspace {
+            whitened: Whitened {
+                residual: DVector::zeros(rows),
+                jacobian: DMatrix::zeros(rows, cols),
+                cost: 0.0,
+            },
+            hessian,
+            gradient,
+            residual: DVector::zeros(rows),
+        }
+    }
 }
 
 /// The linearized system at one estimate.
@@ -49,6 +71,8 @@ pub struct NormalEquations {
     pub pattern: BlockPattern,
     layouts: Vec<FactorLayout>,
     workspaces: Vec<Workspace>,
+    /// The workspace of each factor (the identity with a thread pool).
+    workspace_of: Vec<usize>,
     /// Upper triangle of JᵀJ in the pattern's order.
     pub hessian: Vec<f64>,
     /// Jᵀr.
@@ -207,7 +231,10 @@ impl NormalEquations {
             }
         }
         let mut layouts = Vec::with_capacity(graph.len());
-        let mut workspaces = Vec::with_capacity(graph.len());
+        let mut workspaces = Vec::new();
+        let mut workspace_of = Vec::with_capacity(graph.len());
+        // (residual, Jacobian columns) of each shared workspace.
+        let mut shapes: Vec<(usize, usize)> = Vec::new();
         let mut pairs = Vec::new();
         for entry in graph.entries() {
             let mut variables = Vec::with_capacity(entry.factor.keys().len());
@@ -230,24 +257,21 @@ impl NormalEquations {
                 }
             }
             let m = entry.factor.residual_dim();
-            workspaces.push(Workspace {
-                whitened: Whitened {
-                    residual: DVector::zeros(m),
-                    jacobian: DMatrix::zeros(m, col),
-                    cost: 0.0,
-                },
-                hessian: if threads > 1 {
-                    vec![0.0; col * col]
-                } else {
-                    Vec::new()
-                },
-                gradient: if threads > 1 {
-                    vec![0.0; col]
-                } else {
-                    Vec::new()
-                },
-                residual: DVector::zeros(m),
-            });
+            let w = if threads > 1 {
+                workspaces.push(Workspace::new(m, col, true));
+                workspaces.len() - 1
+            } else {
+                let shape = (m, col);
+                match shapes.iter().position(|s| *s == shape) {
+                    Some(w) => w,
+                    None => {
+                        shapes.push(shape);
+                        workspaces.push(Workspace::new(m, col, false));
+                        workspaces.len() - 1
+                    }
+                }
+            };
+            workspace_of.push(w);
             layouts.push(FactorLayout {
                 variables,
                 free,
@@ -296,6 +320,7 @@ impl NormalEquations {
             pattern,
             layouts,
             workspaces,
+            workspace_of,
             hessian: vec![0.0; nnz],
             gradient: vec![0.0; n],
             cost: 0.0,
@@ -306,33 +331,44 @@ impl NormalEquations {
         Ok((ne, state))
     }
 
-    /// Runs `f` over every (factor, layout, workspace), in parallel when a pool exists.
-    fn for_each_factor<F>(&mut self, graph: &FactorGraph, f: F) -> Result<(), SolverError>
+    /// Σ of `f` over every (factor, layout, workspace), in factor order; in
+    /// parallel when a pool exists (summed afterwards, so the bits are the same).
+    fn sum_over_factors<F>(&mut self, graph: &FactorGraph, f: F) -> Result<f64, SolverError>
     where
-        F: Fn(usize, &FactorEntry, &FactorLayout, &mut Workspace) -> Result<(), SolverError> + Sync,
+        F: Fn(usize, &FactorEntry, &FactorLayout, &mut Workspace) -> Result<f64, SolverError>
+            + Sync,
     {
         let entries = graph.entries();
         let layouts = &self.layouts;
-        let run = |(i, ws): (usize, &mut Workspace)| f(i, &entries[i], &layouts[i], ws);
         match &self.pool {
             Some(pool) => {
                 // Collected, so the error reported is the first in factor order.
-                let results: Vec<Result<(), SolverError>> = pool.install(|| {
+                let results: Vec<Result<f64, SolverError>> = pool.install(|| {
                     self.workspaces
                         .par_iter_mut()
                         .enumerate()
-                        .map(run)
+                        .map(|(i, ws)| f(i, &entries[i], &layouts[i], ws))
                         .collect()
                 });
-                results.into_iter().collect()
+                let mut total = 0.0;
+                for r in results {
+                    total += r?;
+                }
+                Ok(total)
             }
-            None => self.workspaces.iter_mut().enumerate().try_for_each(run),
+            None => {
+                let mut total = 0.0;
+                for (i, (entry, layout)) in entries.iter().zip(layouts).enumerate() {
+                    total += f(i, entry, layout, &mut self.workspaces[self.workspace_of[i]])?;
+                }
+                Ok(total)
+            }
         }
     }
 
     /// The total cost at `state`, summed in factor order (no Jacobians).
     pub fn cost(&mut self, graph: &FactorGraph, state: &[Value]) -> Result<f64, SolverError> {
-        self.for_each_factor(graph, |i, entry, layout, ws| {
+        self.sum_over_factors(graph, |i, entry, layout, ws| {
             with_variables(state, &layout.variables, |vals| {
                 entry.factor.evaluate(vals, &mut ws.residual, None)
             })
@@ -342,11 +378,11 @@ impl NormalEquations {
                 source,
             })?;
             entry.noise.whiten_in_place(&mut ws.residual);
-            ws.whitened.cost =
-                crate::graph::robust::loss(entry.kernel.as_ref(), ws.residual.norm());
-            Ok(())
-        })?;
-        Ok(self.workspaces.iter().map(|w| w.whitened.cost).sum())
+            Ok(crate::graph::robust::loss(
+                entry.kernel.as_ref(),
+                ws.residual.norm(),
+            ))
+        })
     }
 
     /// Linearizes every factor at `state` and assembles JᵀJ, Jᵀr and the cost.
@@ -360,11 +396,11 @@ impl NormalEquations {
         self.gradient.iter_mut().for_each(|v| *v = 0.0);
         let mut cost = 0.0;
         if self.pool.is_some() {
-            self.for_each_factor(graph, |i, entry, layout, ws| {
+            self.sum_over_factors(graph, |i, entry, layout, ws| {
                 linearize_factor(i, entry, layout, state, &mut ws.whitened)?;
                 let w = &ws.whitened;
                 normal_blocks(&w.jacobian, &w.residual, &mut ws.hessian, &mut ws.gradient);
-                Ok(())
+                Ok(w.cost)
             })?;
             for (layout, ws) in self.layouts.iter().zip(&self.workspaces) {
                 cost += ws.whitened.cost;
@@ -384,14 +420,9 @@ impl NormalEquations {
                 std::mem::take(&mut self.scratch_h),
                 std::mem::take(&mut self.scratch_g),
             );
-            for (i, (entry, (layout, ws))) in graph
-                .entries()
-                .iter()
-                .zip(self.layouts.iter().zip(&mut self.workspaces))
-                .enumerate()
-            {
-                linearize_factor(i, entry, layout, state, &mut ws.whitened)?;
-                let w = &ws.whitened;
+            for (i, (entry, layout)) in graph.entries().iter().zip(&self.layouts).enumerate() {
+                let w = &mut self.workspaces[self.workspace_of[i]].whitened;
+                linearize_factor(i, entry, layout, state, w)?;
                 let n = w.jacobian.ncols();
                 normal_blocks(&w.jacobian, &w.residual, &mut h[..n * n], &mut g[..n]);
                 cost += w.cost;
