@@ -40,7 +40,7 @@ const MAX_DIAGONAL: f64 = 1e32;
 
 /// A raised λ whose step provably differs from a rejected one by less than this
 /// fraction (in the damping metric) is passed over without a factorization.
-const SAME_STEP: f64 = 1e-3;
+const SAME_STEP: f64 = 1e-2;
 
 /// ‖x‖ in the damping metric, √(Σ dₖ·xₖ²).
 fn scaled_norm(x: &[f64], scaling: &[f64]) -> f64 {

@@ -82,7 +82,7 @@ pub struct SolveReport {
     /// Linear solves tried, accepted or not.
     pub linear_solves: usize,
     /// LM: λ values passed over after a rejection because their step would have
-    /// repeated the rejected one (within 0.1 %).
+    /// repeated the rejected one (within 1 %).
     pub skipped_trials: usize,
     /// Cost after each accepted step, starting with the initial cost.
     pub cost_history: Vec<f64>,
