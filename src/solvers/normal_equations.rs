@@ -17,14 +17,40 @@ use crate::graph::{FactorEntry, FactorGraph, Key, Value, Values, Whitened};
 /// The variables being solved, in key order.
 pub type State = Vec<Value>;
 
-/// Where one factor's variables and Jacobian blocks go.
-struct FactorLayout {
-    /// Index into the state of each of the factor's keys.
+/// Where every factor's variables and Jacobian blocks go, packed into three
+/// arrays for the whole graph (a field-scale graph has 10⁵ factors: no
+/// allocation per factor).
+#[derive(Default)]
+struct Layouts {
+    /// Factor f's entries are `variables[variable_start[f]..variable_start[f + 1]]`,
+    /// and likewise for `free` and `slots`.
+    variable_start: Vec<usize>,
+    free_start: Vec<usize>,
+    slot_start: Vec<usize>,
     variables: Vec<usize>,
-    /// (column offset in the factor's Jacobian, dim, block) per free variable.
     free: Vec<(usize, usize, usize)>,
-    /// (i, j, slot) for i ≤ j indices into `free`.
     slots: Vec<(usize, usize, BlockSlot)>,
+}
+
+/// One factor's share of [`Layouts`].
+#[derive(Clone, Copy)]
+struct FactorLayout<'a> {
+    /// Index into the state of each of the factor's keys.
+    variables: &'a [usize],
+    /// (column offset in the factor's Jacobian, dim, block) per free variable.
+    free: &'a [(usize, usize, usize)],
+    /// (i, j, slot) for i ≤ j indices into `free`.
+    slots: &'a [(usize, usize, BlockSlot)],
+}
+
+impl Layouts {
+    fn get(&self, f: usize) -> FactorLayout<'_> {
+        FactorLayout {
+            variables: &self.variables[self.variable_start[f]..self.variable_start[f + 1]],
+            free: &self.free[self.free_start[f]..self.free_start[f + 1]],
+            slots: &self.slots[self.slot_start[f]..self.slot_start[f + 1]],
+        }
+    }
 }
 
 /// Scratch for linearizing a factor, reused across iterations: one per factor
@@ -69,7 +95,7 @@ pub struct NormalEquations {
     /// State index of each block.
     pub variable_of_block: Vec<usize>,
     pub pattern: BlockPattern,
-    layouts: Vec<FactorLayout>,
+    layouts: Layouts,
     workspaces: Vec<Workspace>,
     /// The workspace of each factor (the identity with a thread pool).
     workspace_of: Vec<usize>,
@@ -157,11 +183,11 @@ fn normal_blocks_fixed<const M: usize>(
 fn linearize_factor(
     i: usize,
     entry: &FactorEntry,
-    layout: &FactorLayout,
+    layout: FactorLayout<'_>,
     state: &[Value],
     out: &mut Whitened,
 ) -> Result<(), SolverError> {
-    with_variables(state, &layout.variables, |vals| {
+    with_variables(state, layout.variables, |vals| {
         entry.linearize_into(vals, out)
     })
     .map_err(|source| SolverError::Factor {
@@ -187,13 +213,13 @@ fn add_factor(
     pattern: &BlockPattern,
     hessian: &mut [f64],
     gradient: &mut [f64],
-    layout: &FactorLayout,
+    layout: FactorLayout<'_>,
     h: &[f64],
     ld: usize,
     g: &[f64],
 ) {
     let offsets = pattern.offsets();
-    for &(col, d, b) in &layout.free {
+    for &(col, d, b) in layout.free {
         for (v, x) in gradient[offsets[b]..offsets[b] + d]
             .iter_mut()
             .zip(&g[col..col + d])
@@ -201,7 +227,7 @@ fn add_factor(
             *v += x;
         }
     }
-    for &(a, b, slot) in &layout.slots {
+    for &(a, b, slot) in layout.slots {
         let (ca, cb) = (layout.free[a].0, layout.free[b].0);
         pattern.add_block(hessian, slot, h, ld, ca, cb);
     }
@@ -230,32 +256,28 @@ impl NormalEquations {
                 dims.push(state[i].dim());
             }
         }
-        let mut layouts = Vec::with_capacity(graph.len());
+        let mut layouts = Layouts::default();
+        layouts.variable_start.push(0);
+        layouts.free_start.push(0);
         let mut workspaces = Vec::new();
         let mut workspace_of = Vec::with_capacity(graph.len());
         // (residual, Jacobian columns) of each shared workspace.
         let mut shapes: Vec<(usize, usize)> = Vec::new();
-        let mut pairs = Vec::new();
         for entry in graph.entries() {
-            let mut variables = Vec::with_capacity(entry.factor.keys().len());
-            let mut free = Vec::new();
             let mut col = 0;
             for k in entry.factor.keys() {
                 let i = keys
                     .binary_search(k)
                     .map_err(|_| SolverError::MissingValue(*k))?;
-                variables.push(i);
+                layouts.variables.push(i);
                 let d = state[i].dim();
                 if let Some(b) = block_of[i] {
-                    free.push((col, d, b));
+                    layouts.free.push((col, d, b));
                 }
                 col += d;
             }
-            for (i, a) in free.iter().enumerate() {
-                for b in &free[i..] {
-                    pairs.push((a.2, b.2));
-                }
-            }
+            layouts.variable_start.push(layouts.variables.len());
+            layouts.free_start.push(layouts.free.len());
             let m = entry.factor.residual_dim();
             let w = if threads > 1 {
                 workspaces.push(Workspace::new(m, col, true));
@@ -272,12 +294,12 @@ impl NormalEquations {
                 }
             };
             workspace_of.push(w);
-            layouts.push(FactorLayout {
-                variables,
-                free,
-                slots: Vec::new(),
-            });
         }
+        // Every coupled pair of free blocks, factor by factor (i ≤ j within one).
+        let pairs = (0..graph.len()).flat_map(|f| {
+            let free = &layouts.free[layouts.free_start[f]..layouts.free_start[f + 1]];
+            (0..free.len()).flat_map(move |i| (i..free.len()).map(move |j| (free[i].2, free[j].2)))
+        });
         let last: Vec<bool> = if points_last {
             variable_of_block
                 .iter()
@@ -292,15 +314,18 @@ impl NormalEquations {
             .map(|w| w.whitened.jacobian.ncols())
             .max()
             .unwrap_or(0);
-        for layout in &mut layouts {
-            for i in 0..layout.free.len() {
-                for j in i..layout.free.len() {
+        layouts.slot_start.push(0);
+        for f in 0..graph.len() {
+            let free = &layouts.free[layouts.free_start[f]..layouts.free_start[f + 1]];
+            for i in 0..free.len() {
+                for j in i..free.len() {
                     let slot = pattern
-                        .slot(layout.free[i].2, layout.free[j].2)
+                        .slot(free[i].2, free[j].2)
                         .ok_or_else(|| SolverError::Internal("pattern lacks a block".into()))?;
-                    layout.slots.push((i, j, slot));
+                    layouts.slots.push((i, j, slot));
                 }
             }
+            layouts.slot_start.push(layouts.slots.len());
         }
         let pool = if threads > 1 {
             Some(
@@ -335,7 +360,7 @@ impl NormalEquations {
     /// parallel when a pool exists (summed afterwards, so the bits are the same).
     fn sum_over_factors<F>(&mut self, graph: &FactorGraph, f: F) -> Result<f64, SolverError>
     where
-        F: Fn(usize, &FactorEntry, &FactorLayout, &mut Workspace) -> Result<f64, SolverError>
+        F: Fn(usize, &FactorEntry, FactorLayout<'_>, &mut Workspace) -> Result<f64, SolverError>
             + Sync,
     {
         let entries = graph.entries();
@@ -347,7 +372,7 @@ impl NormalEquations {
                     self.workspaces
                         .par_iter_mut()
                         .enumerate()
-                        .map(|(i, ws)| f(i, &entries[i], &layouts[i], ws))
+                        .map(|(i, ws)| f(i, &entries[i], layouts.get(i), ws))
                         .collect()
                 });
                 let mut total = 0.0;
@@ -358,8 +383,9 @@ impl NormalEquations {
             }
             None => {
                 let mut total = 0.0;
-                for (i, (entry, layout)) in entries.iter().zip(layouts).enumerate() {
-                    total += f(i, entry, layout, &mut self.workspaces[self.workspace_of[i]])?;
+                for (i, entry) in entries.iter().enumerate() {
+                    let ws = &mut self.workspaces[self.workspace_of[i]];
+                    total += f(i, entry, layouts.get(i), ws)?;
                 }
                 Ok(total)
             }
@@ -369,7 +395,7 @@ impl NormalEquations {
     /// The total cost at `state`, summed in factor order (no Jacobians).
     pub fn cost(&mut self, graph: &FactorGraph, state: &[Value]) -> Result<f64, SolverError> {
         self.sum_over_factors(graph, |i, entry, layout, ws| {
-            with_variables(state, &layout.variables, |vals| {
+            with_variables(state, layout.variables, |vals| {
                 entry.factor.evaluate(vals, &mut ws.residual, None)
             })
             .map_err(|source| SolverError::Factor {
@@ -402,7 +428,8 @@ impl NormalEquations {
                 normal_blocks(&w.jacobian, &w.residual, &mut ws.hessian, &mut ws.gradient);
                 Ok(w.cost)
             })?;
-            for (layout, ws) in self.layouts.iter().zip(&self.workspaces) {
+            for (f, ws) in self.workspaces.iter().enumerate() {
+                let layout = self.layouts.get(f);
                 cost += ws.whitened.cost;
                 let ld = ws.gradient.len();
                 add_factor(
@@ -420,7 +447,8 @@ impl NormalEquations {
                 std::mem::take(&mut self.scratch_h),
                 std::mem::take(&mut self.scratch_g),
             );
-            for (i, (entry, layout)) in graph.entries().iter().zip(&self.layouts).enumerate() {
+            for (i, entry) in graph.entries().iter().enumerate() {
+                let layout = self.layouts.get(i);
                 let w = &mut self.workspaces[self.workspace_of[i]].whitened;
                 linearize_factor(i, entry, layout, state, w)?;
                 let n = w.jacobian.ncols();
