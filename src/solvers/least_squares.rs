@@ -173,7 +173,7 @@ pub fn optimize(
             };
         }
         // Inner loop: raise λ until a step lowers the cost (GN: one try).
-        let mut after_rejection = false;
+        let mut cost_first = report.iterations == 0;
         let (new_values, new_cost) = loop {
             let t = Instant::now();
             let shift = if options.method == Method::LevenbergMarquardt {
@@ -261,12 +261,13 @@ pub fn optimize(
 
             // Linearize at the candidate straight away: most steps are taken, and a
             // taken step then needs no second pass. The current system is kept aside
-            // for a rejected one. After a rejection λ is still being raised and the
-            // next try often fails too, so its cost is evaluated alone first and it
-            // is linearized only once taken.
+            // for a rejected one. The first step from the initial guess (the least
+            // trusted point: a long row's is rejected on every seed) and the tries
+            // after a rejection, while λ is still being raised, are judged by their
+            // cost alone first and linearized only once taken.
             let t = Instant::now();
             let candidate = ne.retract(&state, &delta);
-            let evaluated = if after_rejection {
+            let evaluated = if cost_first {
                 ne.cost(graph, &candidate)
             } else {
                 std::mem::swap(&mut ne.hessian, &mut kept.hessian);
@@ -297,19 +298,19 @@ pub fn optimize(
                         options.lambda_schedule,
                     );
                 }
-                if after_rejection {
+                if cost_first {
                     let t = Instant::now();
                     ne.linearize(graph, &candidate)?;
                     SolveReport::add(&mut report.linearize_seconds, t.elapsed());
                 }
                 break (candidate, candidate_cost);
             }
-            if !after_rejection {
+            if !cost_first {
                 std::mem::swap(&mut ne.hessian, &mut kept.hessian);
                 std::mem::swap(&mut ne.gradient, &mut kept.gradient);
                 ne.cost = kept.cost;
             }
-            after_rejection = true;
+            cost_first = true;
             if options.method == Method::GaussNewton {
                 break 'outer Termination::CostIncreased;
             }
