@@ -157,8 +157,7 @@ pub fn check_rank(graph: &FactorGraph, ne: &NormalEquations) -> Result<(), Solve
             )));
         }
         // The diagonal block ends every scalar column of its block column.
-        for j in 0..d {
-            let col = offsets[b] + j;
+        for (j, col) in (offsets[b]..offsets[b] + d).enumerate() {
             let end = pattern.col_ptr()[col + 1];
             let start = end - (j + 1);
             for (i, p) in (start..end).enumerate() {

@@ -31,7 +31,7 @@ impl LinearSolverKind {
 
 /// A factorization of one block pattern, reused across LM's trial steps.
 pub enum LinearSolver {
-    Cholesky(SparseCholesky),
+    Cholesky(Box<SparseCholesky>),
     Schur(Box<SchurComplement>),
 }
 
@@ -44,7 +44,9 @@ impl LinearSolver {
         landmark: &[bool],
     ) -> Result<Self, CholeskyError> {
         Ok(match kind {
-            LinearSolverKind::Cholesky => LinearSolver::Cholesky(SparseCholesky::new(pattern, 1)?),
+            LinearSolverKind::Cholesky => {
+                LinearSolver::Cholesky(Box::new(SparseCholesky::new(pattern, 1)?))
+            }
             LinearSolverKind::Schur => {
                 LinearSolver::Schur(Box::new(SchurComplement::new(pattern, landmark)?))
             }
