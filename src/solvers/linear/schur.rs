@@ -55,8 +55,6 @@ pub struct SchurComplement {
     w: Vec<f64>,
     c_inverse: Vec<Matrix3<f64>>,
     x_reduced: Vec<f64>,
-    /// The full values plus a diagonal shift, when one is asked for.
-    shifted: Vec<f64>,
     factorized: bool,
 }
 
@@ -190,7 +188,6 @@ impl SchurComplement {
             b_index,
             block: vec![0.0; dims.iter().map(|d| d * d).max().unwrap_or(0)],
             w: vec![0.0; w_len],
-            shifted: Vec::new(),
             factorized: false,
         })
     }
@@ -207,41 +204,36 @@ impl SchurComplement {
 
     /// Forms S from the full matrix `values` (upper triangle in `full`'s layout)
     /// plus diag(`shift`) when given, and factorizes it. A failed pivot is
-    /// reported in the full numbering.
+    /// reported in the full numbering. The shift is added where the diagonal
+    /// blocks are copied (into S and into each landmark's C), so the damped
+    /// matrix is never copied whole.
     pub fn factorize(
         &mut self,
         full: &BlockPattern,
         values: &[f64],
         shift: Option<&[f64]>,
     ) -> Result<(), CholeskyError> {
-        let mut shifted = std::mem::take(&mut self.shifted);
-        let result = match shift {
-            None => self.factorize_unshifted(full, values),
-            Some(shift) => {
-                shifted.clear();
-                shifted.extend_from_slice(values);
-                for (k, s) in shift.iter().enumerate() {
-                    shifted[full.diagonal_index(k)] += s;
-                }
-                self.factorize_unshifted(full, &shifted)
-            }
-        };
-        self.shifted = shifted;
-        result
-    }
-
-    fn factorize_unshifted(
-        &mut self,
-        full: &BlockPattern,
-        values: &[f64],
-    ) -> Result<(), CholeskyError> {
         self.factorized = false;
         self.s.iter_mut().for_each(|v| *v = 0.0);
         for &(f, r) in &self.copy {
             self.s[r] = values[f];
         }
+        if let Some(shift) = shift {
+            let (offsets, dims) = (self.reduced.offsets(), self.reduced.dims());
+            for (rb, &fb) in self.full_of_reduced.iter().enumerate() {
+                for c in 0..dims[rb] {
+                    let k = self.reduced.diagonal_index(offsets[rb] + c);
+                    self.s[k] += shift[self.full_offsets[fb] + c];
+                }
+            }
+        }
         for (l, lm) in self.landmarks.iter().enumerate() {
-            let c = Matrix3::from_fn(|i, j| values[full.index(lm.diagonal, i, j)]);
+            let mut c = Matrix3::from_fn(|i, j| values[full.index(lm.diagonal, i, j)]);
+            if let Some(shift) = shift {
+                for i in 0..3 {
+                    c[(i, i)] += shift[self.full_offsets[lm.block] + i];
+                }
+            }
             let Some(chol) = c.cholesky() else {
                 return Err(CholeskyError::NotPositiveDefinite {
                     scalar: self.full_offsets[lm.block],
