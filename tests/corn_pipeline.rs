@@ -443,6 +443,76 @@ fn schur_and_cholesky_agree_on_a_corn_row() {
     }
 }
 
+/// Stepping the stalks in their host keyframes' frames (the joint default)
+/// changes the coordinates LM works in, not the problem: the anchored graph's
+/// cost at the carried values is the world graph's, the round trip is the
+/// identity, and both charts, run to convergence, end at the same optimum (on
+/// the Cholesky and the Schur path).
+#[test]
+fn host_and_world_stalk_frames_reach_the_same_optimum() {
+    use rowslam::graph::Value;
+    use rowslam::solvers::anchoring::Anchoring;
+    use rowslam::solvers::LinearSolverKind;
+    use std::collections::BTreeSet;
+
+    let r = sim("conventional", 6, 12.0, &[]);
+    let (file, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
+    let graph = file.to_graph(&GraphSelection::default()).unwrap();
+    let values = file.values().unwrap();
+    let anchoring = Anchoring::choose(&graph, &values, &BTreeSet::new());
+    let local = anchoring.to_local(&values);
+    let anchored = anchoring.graph(&graph, &values);
+    let (c0, c1) = (graph.cost(&values).unwrap(), anchored.cost(&local).unwrap());
+    assert!((c0 - c1).abs() <= 1e-9 * c0, "{c0} {c1}");
+    let mut stalks = 0;
+    for (k, v) in values.iter() {
+        let Value::Point3(p) = v else { continue };
+        stalks += 1;
+        let host = anchoring.host_of(k).expect("every stalk has a host");
+        assert_eq!(host.letter(), 'x');
+        let Some(Value::Point3(q)) = anchoring.to_world(&local).value(k).copied() else {
+            panic!("{k} lost");
+        };
+        assert!((p - q).norm() < 1e-9, "{k}");
+    }
+    assert!(stalks > 20);
+
+    let solve_with = |anchor_points, linear_solver| {
+        run(
+            &file,
+            "graph.json",
+            Config::Joint,
+            &GraphSelection::default(),
+            &SolverOptions {
+                anchor_points,
+                linear_solver,
+                relative_tolerance: 1e-12,
+                ..SolverOptions::default()
+            },
+            false,
+        )
+        .unwrap()
+    };
+    let world = solve_with(false, LinearSolverKind::Cholesky);
+    let a = world.solve.as_ref().unwrap();
+    for linear in [LinearSolverKind::Cholesky, LinearSolverKind::Schur] {
+        let host = solve_with(true, linear);
+        let b = host.solve.as_ref().unwrap();
+        assert!(b.usable, "{b:?}");
+        assert!(
+            (a.final_cost - b.final_cost).abs() <= 1e-8 * a.final_cost,
+            "{} {}",
+            a.final_cost,
+            b.final_cost
+        );
+        assert_eq!(world.stalks.len(), host.stalks.len());
+        for (p, q) in world.stalks.iter().zip(&host.stalks) {
+            let d = Vector3::from(p.ground_point) - Vector3::from(q.ground_point);
+            assert!(d.norm() < 1e-5, "{}: {d}", p.key);
+        }
+    }
+}
+
 /// Covariances of a consistent run: every stalk gets one, positive definite and
 /// of centimetre size, and the result file keeps them for eval.
 #[test]

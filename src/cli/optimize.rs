@@ -9,7 +9,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -38,13 +38,17 @@ pub struct OptimizeArgs {
     /// LM damping matrix: λ·I (levenberg) or λ·diag(JᵀJ) (marquardt, from λ₀ = 1e-4).
     #[arg(long, value_enum, default_value = "levenberg")]
     damping: DampingArg,
-    /// Shorten any LM step that would move a stalk farther than this (m);
-    /// `inf` for no limit.
+    /// Shorten any LM step that would move a stalk farther than this (m; in the
+    /// host frame, relative to its host keyframe); `inf` for no limit.
     #[arg(long, value_name = "M", default_value_t = crate::mapping::DEFAULT_MAX_STALK_STEP_M)]
     max_stalk_step: f64,
     /// Stop when a step lowers the cost by less than this fraction.
     #[arg(long, default_value_t = 1e-6)]
     relative_tolerance: f64,
+    /// The frame LM steps each stalk in (joint): its host keyframe's (the one
+    /// halfway along its track) or the world's. The optimum is the same.
+    #[arg(long, value_enum, default_value = "host")]
+    stalk_frame: StalkFrameArg,
     /// Also compute marginal covariances (joint): every stalk's 3×3 in the
     /// result, poses and planes in `covariances`.
     #[arg(long)]
@@ -60,6 +64,14 @@ pub struct OptimizeArgs {
     /// One JSON object per run, one per line.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum StalkFrameArg {
+    /// Each stalk stored in its host keyframe's body frame during the solve.
+    Host,
+    /// World coordinates throughout.
+    World,
 }
 
 /// One run's outcome, as printed in the summary.
@@ -196,6 +208,7 @@ fn solve_one(
         },
         max_point_step: (args.max_stalk_step != f64::INFINITY).then_some(args.max_stalk_step),
         relative_tolerance: args.relative_tolerance,
+        anchor_points: matches!(args.stalk_frame, StalkFrameArg::Host),
         damping: match args.damping {
             DampingArg::Levenberg => Damping::Levenberg,
             DampingArg::Marquardt => Damping::Marquardt,

@@ -310,6 +310,8 @@ pub const DEFAULT_MAX_STALK_STEP_M: f64 = 3.0;
 pub fn joint_solver_options() -> SolverOptions {
     SolverOptions {
         max_point_step: Some(DEFAULT_MAX_STALK_STEP_M),
+        // README, "Field scale": the stalks stepped in their host keyframes' frames.
+        anchor_points: true,
         ..SolverOptions::default()
     }
 }

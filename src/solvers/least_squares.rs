@@ -12,6 +12,7 @@
 use std::collections::BTreeSet;
 use std::time::Instant;
 
+use super::anchoring::Anchoring;
 use super::diagnostics;
 use super::linear::{CholeskyError, LinearSolver};
 use super::normal_equations::NormalEquations;
@@ -100,6 +101,24 @@ pub fn optimize(
 ) -> Result<Solution, SolverError> {
     let start = Instant::now();
     options.validate().map_err(SolverError::Options)?;
+    if options.anchor_points {
+        let anchoring = Anchoring::choose(graph, initial, fixed);
+        if !anchoring.is_empty() {
+            let local = SolverOptions {
+                anchor_points: false,
+                ..options.clone()
+            };
+            let mut solution = optimize(
+                &anchoring.graph(graph, initial),
+                &anchoring.to_local(initial),
+                fixed,
+                &local,
+            )?;
+            solution.values = anchoring.to_world(&solution.values);
+            solution.report.total_seconds = start.elapsed().as_secs_f64();
+            return Ok(solution);
+        }
+    }
     diagnostics::check_structure(graph, initial, fixed)?;
     let mut report = SolveReport::new(options.method, options.linear_solver, options.threads);
     report.factors = graph.len();

@@ -86,8 +86,12 @@ pub struct SolverOptions {
     pub threads: usize,
     /// Plain sparse Cholesky, or landmarks eliminated first.
     pub linear_solver: LinearSolverKind,
-    /// LM: shorten a step so that no Point3 variable moves farther than this (m).
+    /// LM: shorten a step so that no Point3 variable moves farther than this (m;
+    /// with `anchor_points`, relative to its host).
     pub max_point_step: Option<f64>,
+    /// LM: step every Point3 that shares a factor with an SE3 pose in that pose's
+    /// frame ([`super::anchoring`]); the estimate is returned in world coordinates.
+    pub anchor_points: bool,
 }
 
 impl Default for SolverOptions {
@@ -105,6 +109,7 @@ impl Default for SolverOptions {
             threads: 1,
             linear_solver: LinearSolverKind::Cholesky,
             max_point_step: None,
+            anchor_points: false,
         }
     }
 }
