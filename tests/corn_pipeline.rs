@@ -443,15 +443,14 @@ fn schur_and_cholesky_agree_on_a_corn_row() {
     }
 }
 
-/// Stepping the stalks in their host keyframes' frames (the joint default)
-/// changes the coordinates LM works in, not the problem: the anchored graph's
-/// cost at the carried values is the world graph's, the round trip is the
-/// identity, and both charts, run to convergence, end at the same optimum (on
-/// the Cholesky and the Schur path).
+/// The carried stalk retraction (the joint default) changes LM's path, not the
+/// problem: every stalk gets a host keyframe among the poses that see it, and
+/// both retractions, run to convergence, end at the same optimum (on the
+/// Cholesky and the Schur path).
 #[test]
-fn host_and_world_stalk_frames_reach_the_same_optimum() {
+fn carried_and_plain_stalk_retractions_reach_the_same_optimum() {
     use rowslam::graph::Value;
-    use rowslam::solvers::anchoring::Anchoring;
+    use rowslam::solvers::carried::choose_hosts;
     use rowslam::solvers::LinearSolverKind;
     use std::collections::BTreeSet;
 
@@ -459,32 +458,30 @@ fn host_and_world_stalk_frames_reach_the_same_optimum() {
     let (file, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
     let graph = file.to_graph(&GraphSelection::default()).unwrap();
     let values = file.values().unwrap();
-    let anchoring = Anchoring::choose(&graph, &values, &BTreeSet::new());
-    let local = anchoring.to_local(&values);
-    let anchored = anchoring.graph(&graph, &values);
-    let (c0, c1) = (graph.cost(&values).unwrap(), anchored.cost(&local).unwrap());
-    assert!((c0 - c1).abs() <= 1e-9 * c0, "{c0} {c1}");
+    let hosts = choose_hosts(&graph, &values, &BTreeSet::new());
     let mut stalks = 0;
     for (k, v) in values.iter() {
-        let Value::Point3(p) = v else { continue };
+        if !matches!(v, Value::Point3(_)) {
+            continue;
+        }
         stalks += 1;
-        let host = anchoring.host_of(k).expect("every stalk has a host");
-        assert_eq!(host.letter(), 'x');
-        let Some(Value::Point3(q)) = anchoring.to_world(&local).value(k).copied() else {
-            panic!("{k} lost");
-        };
-        assert!((p - q).norm() < 1e-9, "{k}");
+        let host = hosts[&k];
+        let sees = graph.entries().iter().any(|e| {
+            let keys = e.factor.keys();
+            keys.contains(&k) && keys.contains(&host)
+        });
+        assert!(host.letter() == 'x' && sees, "{k}: {host}");
     }
-    assert!(stalks > 20);
+    assert!(stalks > 20 && hosts.len() == stalks);
 
-    let solve_with = |anchor_points, linear_solver| {
+    let solve_with = |carry_points, linear_solver| {
         run(
             &file,
             "graph.json",
             Config::Joint,
             &GraphSelection::default(),
             &SolverOptions {
-                anchor_points,
+                carry_points,
                 linear_solver,
                 relative_tolerance: 1e-12,
                 ..SolverOptions::default()
@@ -493,11 +490,11 @@ fn host_and_world_stalk_frames_reach_the_same_optimum() {
         )
         .unwrap()
     };
-    let world = solve_with(false, LinearSolverKind::Cholesky);
-    let a = world.solve.as_ref().unwrap();
+    let plain = solve_with(false, LinearSolverKind::Cholesky);
+    let a = plain.solve.as_ref().unwrap();
     for linear in [LinearSolverKind::Cholesky, LinearSolverKind::Schur] {
-        let host = solve_with(true, linear);
-        let b = host.solve.as_ref().unwrap();
+        let carried = solve_with(true, linear);
+        let b = carried.solve.as_ref().unwrap();
         assert!(b.usable, "{b:?}");
         assert!(
             (a.final_cost - b.final_cost).abs() <= 1e-8 * a.final_cost,
@@ -505,8 +502,8 @@ fn host_and_world_stalk_frames_reach_the_same_optimum() {
             a.final_cost,
             b.final_cost
         );
-        assert_eq!(world.stalks.len(), host.stalks.len());
-        for (p, q) in world.stalks.iter().zip(&host.stalks) {
+        assert_eq!(plain.stalks.len(), carried.stalks.len());
+        for (p, q) in plain.stalks.iter().zip(&carried.stalks) {
             let d = Vector3::from(p.ground_point) - Vector3::from(q.ground_point);
             assert!(d.norm() < 1e-5, "{}: {d}", p.key);
         }

@@ -38,17 +38,18 @@ pub struct OptimizeArgs {
     /// LM damping matrix: λ·I (levenberg) or λ·diag(JᵀJ) (marquardt, from λ₀ = 1e-4).
     #[arg(long, value_enum, default_value = "levenberg")]
     damping: DampingArg,
-    /// Shorten any LM step that would move a stalk farther than this (m; in the
-    /// host frame, relative to its host keyframe); `inf` for no limit.
+    /// Shorten any LM step that would move a stalk farther than this (m);
+    /// `inf` for no limit.
     #[arg(long, value_name = "M", default_value_t = crate::mapping::DEFAULT_MAX_STALK_STEP_M)]
     max_stalk_step: f64,
     /// Stop when a step lowers the cost by less than this fraction.
     #[arg(long, default_value_t = 1e-6)]
     relative_tolerance: f64,
-    /// The frame LM steps each stalk in (joint): its host keyframe's (the one
-    /// halfway along its track) or the world's. The optimum is the same.
-    #[arg(long, value_enum, default_value = "host")]
-    stalk_frame: StalkFrameArg,
+    /// How an LM step moves a stalk (joint): carried by the step of its host
+    /// keyframe (the one halfway along its track) plus the rest in that frame, or
+    /// plain s + δs. The same to first order, so the optimum is the same.
+    #[arg(long, value_enum, default_value = "carried")]
+    stalk_retraction: StalkRetractionArg,
     /// Also compute marginal covariances (joint): every stalk's 3×3 in the
     /// result, poses and planes in `covariances`.
     #[arg(long)]
@@ -67,11 +68,11 @@ pub struct OptimizeArgs {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
-enum StalkFrameArg {
-    /// Each stalk stored in its host keyframe's body frame during the solve.
-    Host,
-    /// World coordinates throughout.
-    World,
+enum StalkRetractionArg {
+    /// Carried rigidly by the host keyframe's step, the rest in its frame.
+    Carried,
+    /// s + δs in world coordinates.
+    Linear,
 }
 
 /// One run's outcome, as printed in the summary.
@@ -208,7 +209,7 @@ fn solve_one(
         },
         max_point_step: (args.max_stalk_step != f64::INFINITY).then_some(args.max_stalk_step),
         relative_tolerance: args.relative_tolerance,
-        anchor_points: matches!(args.stalk_frame, StalkFrameArg::Host),
+        carry_points: matches!(args.stalk_retraction, StalkRetractionArg::Carried),
         damping: match args.damping {
             DampingArg::Levenberg => Damping::Levenberg,
             DampingArg::Marquardt => Damping::Marquardt,

@@ -1,7 +1,6 @@
 //! `FactorGraph`: factors with their noise model, robust kernel and kind.
 
 use std::collections::BTreeMap;
-use std::sync::Arc;
 
 use nalgebra::{DMatrix, DVector};
 
@@ -11,9 +10,7 @@ use super::{Factor, FactorError, FactorKind, Key, NoiseModel, Value, Values};
 /// A factor as it sits in a graph.
 #[derive(Debug)]
 pub struct FactorEntry {
-    /// Shared, so that a solve can wrap the factors without copying them
-    /// ([`crate::solvers::anchoring`]).
-    pub factor: Arc<dyn Factor>,
+    pub factor: Box<dyn Factor>,
     pub noise: NoiseModel,
     pub kernel: Option<RobustKernel>,
     pub kind: FactorKind,
@@ -125,7 +122,7 @@ impl FactorGraph {
         kind: FactorKind,
     ) -> usize {
         self.entries.push(FactorEntry {
-            factor: Arc::new(factor),
+            factor: Box::new(factor),
             noise,
             kernel,
             kind,
@@ -137,23 +134,6 @@ impl FactorGraph {
     pub fn add_boxed(
         &mut self,
         factor: Box<dyn Factor>,
-        noise: NoiseModel,
-        kernel: Option<RobustKernel>,
-        kind: FactorKind,
-    ) -> usize {
-        self.entries.push(FactorEntry {
-            factor: Arc::from(factor),
-            noise,
-            kernel,
-            kind,
-        });
-        self.entries.len() - 1
-    }
-
-    /// As [`FactorGraph::add`], for a factor another graph may share.
-    pub fn add_shared(
-        &mut self,
-        factor: Arc<dyn Factor>,
         noise: NoiseModel,
         kernel: Option<RobustKernel>,
         kind: FactorKind,

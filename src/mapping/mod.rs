@@ -310,8 +310,8 @@ pub const DEFAULT_MAX_STALK_STEP_M: f64 = 3.0;
 pub fn joint_solver_options() -> SolverOptions {
     SolverOptions {
         max_point_step: Some(DEFAULT_MAX_STALK_STEP_M),
-        // README, "Field scale": the stalks stepped in their host keyframes' frames.
-        anchor_points: true,
+        // README, "Field scale": stalks carried by their host keyframe's step.
+        carry_points: true,
         ..SolverOptions::default()
     }
 }

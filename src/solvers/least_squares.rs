@@ -12,7 +12,7 @@
 use std::collections::BTreeSet;
 use std::time::Instant;
 
-use super::anchoring::Anchoring;
+use super::carried;
 use super::diagnostics;
 use super::linear::{CholeskyError, LinearSolver};
 use super::normal_equations::NormalEquations;
@@ -101,24 +101,6 @@ pub fn optimize(
 ) -> Result<Solution, SolverError> {
     let start = Instant::now();
     options.validate().map_err(SolverError::Options)?;
-    if options.anchor_points {
-        let anchoring = Anchoring::choose(graph, initial, fixed);
-        if !anchoring.is_empty() {
-            let local = SolverOptions {
-                anchor_points: false,
-                ..options.clone()
-            };
-            let mut solution = optimize(
-                &anchoring.graph(graph, initial),
-                &anchoring.to_local(initial),
-                fixed,
-                &local,
-            )?;
-            solution.values = anchoring.to_world(&solution.values);
-            solution.report.total_seconds = start.elapsed().as_secs_f64();
-            return Ok(solution);
-        }
-    }
     diagnostics::check_structure(graph, initial, fixed)?;
     let mut report = SolveReport::new(options.method, options.linear_solver, options.threads);
     report.factors = graph.len();
@@ -132,6 +114,9 @@ pub fn optimize(
         options.threads,
         schur,
     )?;
+    if options.carry_points {
+        ne.carry_points(&carried::choose_hosts(graph, initial, fixed));
+    }
     report.variables = ne.variable_of_block.len();
     report.unknowns = ne.pattern.size();
     ne.linearize(graph, &state)?;

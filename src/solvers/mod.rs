@@ -2,7 +2,7 @@
 //! [`crate::graph::FactorGraph`], the linear algebra under them, diagnostics,
 //! reports and global initialization of pose graphs.
 
-pub mod anchoring;
+pub mod carried;
 pub mod covariance;
 pub mod diagnostics;
 pub mod initialization;

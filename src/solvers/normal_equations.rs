@@ -7,9 +7,12 @@
 //! linearized into its own buffer (in parallel when asked), then added into the
 //! matrix in factor order, so the result is bit-identical for any thread count.
 
-use nalgebra::{DMatrix, DVector};
+use std::collections::BTreeMap;
+
+use nalgebra::{DMatrix, DVector, Vector3, Vector6};
 use rayon::prelude::*;
 
+use super::carried::carried_point;
 use super::linear::{BlockPattern, BlockSlot};
 use super::SolverError;
 use crate::graph::{FactorEntry, FactorGraph, Key, Value, Values, Whitened};
@@ -94,6 +97,8 @@ pub struct NormalEquations {
     pub block_of: Vec<Option<usize>>,
     /// State index of each block.
     pub variable_of_block: Vec<usize>,
+    /// (point block, host block) pairs retracted by [`super::carried`].
+    carriers: Vec<(usize, usize)>,
     pub pattern: BlockPattern,
     layouts: Layouts,
     workspaces: Vec<Workspace>,
@@ -342,6 +347,7 @@ impl NormalEquations {
             keys,
             block_of,
             variable_of_block,
+            carriers: Vec::new(),
             pattern,
             layouts,
             workspaces,
@@ -477,12 +483,40 @@ impl NormalEquations {
         (self.keys[self.variable_of_block[b]], c)
     }
 
+    /// Retract each point of `hosts` (point → pose) carried by its host's step
+    /// ([`super::carried`]); pairs with a fixed or missing member keep s + δs.
+    pub fn carry_points(&mut self, hosts: &BTreeMap<Key, Key>) {
+        let block = |k: &Key| {
+            let i = self.keys.binary_search(k).ok()?;
+            self.block_of[i]
+        };
+        self.carriers = hosts
+            .iter()
+            .filter_map(|(p, h)| Some((block(p)?, block(h)?)))
+            .collect();
+    }
+
     /// state ⊕ δ over the free variables.
     pub fn retract(&self, state: &[Value], delta: &[f64]) -> State {
         let mut out = state.to_vec();
         let (offsets, dims) = (self.pattern.offsets(), self.pattern.dims());
         for (b, &i) in self.variable_of_block.iter().enumerate() {
             out[i] = state[i].retract(&delta[offsets[b]..offsets[b] + dims[b]]);
+        }
+        for &(pb, hb) in &self.carriers {
+            let (i, h) = (self.variable_of_block[pb], self.variable_of_block[hb]);
+            if let (Value::Point3(p), Value::SE3(host), Value::SE3(moved)) =
+                (&state[i], &state[h], &out[h])
+            {
+                let (po, ho) = (offsets[pb], offsets[hb]);
+                out[i] = Value::Point3(carried_point(
+                    p,
+                    host,
+                    moved,
+                    &Vector6::from_column_slice(&delta[ho..ho + 6]),
+                    &Vector3::from_column_slice(&delta[po..po + 3]),
+                ));
+            }
         }
         out
     }

@@ -86,12 +86,11 @@ pub struct SolverOptions {
     pub threads: usize,
     /// Plain sparse Cholesky, or landmarks eliminated first.
     pub linear_solver: LinearSolverKind,
-    /// LM: shorten a step so that no Point3 variable moves farther than this (m;
-    /// with `anchor_points`, relative to its host).
+    /// LM: shorten a step so that no Point3 variable moves farther than this (m).
     pub max_point_step: Option<f64>,
-    /// LM: step every Point3 that shares a factor with an SE3 pose in that pose's
-    /// frame ([`super::anchoring`]); the estimate is returned in world coordinates.
-    pub anchor_points: bool,
+    /// LM: retract every Point3 that shares a factor with an SE3 pose carried by
+    /// that pose's step ([`super::carried`]); first-order the same as s + δs.
+    pub carry_points: bool,
 }
 
 impl Default for SolverOptions {
@@ -109,7 +108,7 @@ impl Default for SolverOptions {
             threads: 1,
             linear_solver: LinearSolverKind::Cholesky,
             max_point_step: None,
-            anchor_points: false,
+            carry_points: false,
         }
     }
 }

@@ -1,6 +1,5 @@
 //! The factor kinds. Each struct holds its measurement only.
 
-pub mod anchored;
 pub mod between;
 pub mod extrinsic;
 pub mod frames;
@@ -12,7 +11,6 @@ pub mod reprojection;
 pub mod scaled_odometry;
 pub mod stalk_detection;
 
-pub use anchored::AnchoredPoints;
 pub use between::{BetweenFactor, BetweenSE2, BetweenSE3};
 pub use extrinsic::WithExtrinsic;
 pub use gnss::GnssFactor;
