@@ -82,8 +82,11 @@ pub fn ablation_chart(
     atomically(path, |tmp| draw_ablation(rows, tmp))
 }
 
+/// A bar chart panel: its title and the metric it shows.
+type Panel = (&'static str, fn(&Metrics) -> f64);
+
 fn draw_ablation(rows: &[(String, Result<Metrics, String>)], path: &Path) -> Result<(), PlotError> {
-    let metrics: [(&str, fn(&Metrics) -> f64); 3] = [
+    let metrics: [Panel; 3] = [
         ("ε1 (cm)", |m| m.eps1_cm),
         ("absolute RMSE (cm)", |m| m.abs_rmse_cm),
         ("ε2 (px)", |m| m.eps2_px),

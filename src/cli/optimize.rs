@@ -312,20 +312,20 @@ pub fn optimize_command(args: OptimizeArgs) -> anyhow::Result<()> {
         print!("{}", summary_table(&outcomes));
     } else {
         for o in &outcomes {
-            match &o.error {
-                None => println!(
-                    "{}: {} stalks, {}, {:.3} s",
-                    o.output.as_deref().unwrap_or(Path::new("")).display(),
-                    o.stalks.unwrap_or(0),
-                    match (&o.termination, o.iterations, o.final_cost) {
-                        (Some(t), Some(i), Some(c)) =>
-                            format!("{t} after {i} iterations, cost {c:.6e}"),
-                        _ => "paper estimate".into(),
-                    },
-                    o.solve_seconds.unwrap_or(0.0)
-                ),
-                Some(_) => {}
+            if o.error.is_some() {
+                continue;
             }
+            println!(
+                "{}: {} stalks, {}, {:.3} s",
+                o.output.as_deref().unwrap_or(Path::new("")).display(),
+                o.stalks.unwrap_or(0),
+                match (&o.termination, o.iterations, o.final_cost) {
+                    (Some(t), Some(i), Some(c)) =>
+                        format!("{t} after {i} iterations, cost {c:.6e}"),
+                    _ => "paper estimate".into(),
+                },
+                o.solve_seconds.unwrap_or(0.0)
+            );
         }
     }
     let failed: Vec<&RunOutcome> = outcomes.iter().filter(|o| o.error.is_some()).collect();

@@ -322,6 +322,13 @@ fn check(m: &Measurements) -> Result<(), BuildError> {
     Ok(())
 }
 
+/// A match's world corn-plane normal at frame a, world_from_a and b_from_a.
+type PairGeometry = (Vector3<f64>, SE3, SE3);
+
+/// Per segment and side: Σ of the frames' normals, Σ of their camera centres,
+/// and the number of frames.
+type SegmentSums = (Vector3<f64>, Vector3<f64>, f64);
+
 /// The key of corn plane (segment k, side camera c).
 pub fn corn_key(k: u64, c: usize, sides: usize) -> Key {
     P(k * sides as u64 + c as u64).key()
@@ -498,7 +505,7 @@ pub fn build_graph(
         lines,
     } = initializer::plane_observations(&file, &chain)?;
     // Per pair: the world corn-plane normal at frame a, world_from_a, b_from_a.
-    let geometry = |f: &crate::frontend::observations::FrameMatches| -> Result<Option<(Vector3<f64>, SE3, SE3)>, BuildError> {
+    let geometry = |f: &crate::frontend::observations::FrameMatches| -> Result<Option<PairGeometry>, BuildError> {
         let a = x(f.frame_a);
         let (Some(g), Some(line)) = (
             initializer::nearest(&ground_obs, a).map(|p| *p.normal().vector()),
@@ -514,13 +521,12 @@ pub fn build_graph(
         let world_from_b = initializer::world_from_camera(&file, &poses[f.frame_b], cam)?;
         Ok(Some((*n_world.vector(), world_from_a, world_from_b.between(&world_from_a))))
     };
-    let geometries: Vec<Option<(Vector3<f64>, SE3, SE3)>> =
+    let geometries: Vec<Option<PairGeometry>> =
         m.matches.iter().map(geometry).collect::<Result<_, _>>()?;
     // The convex estimator fits one plane per segment and side: its normal is the
     // mean of the frames' normals, its offset D measured at the mean camera centre
     // (so a normal's noise is not multiplied by the distance from the origin).
-    let mut segment_frames: BTreeMap<(usize, u64), (Vector3<f64>, Vector3<f64>, f64)> =
-        BTreeMap::new();
+    let mut segment_frames: BTreeMap<(usize, u64), SegmentSums> = BTreeMap::new();
     if matches!(options.sfm_estimator, SfmEstimator::Convex(_)) {
         for (f, g) in m.matches.iter().zip(&geometries) {
             if let Some((n, world_from_a, _)) = g {
@@ -967,6 +973,9 @@ struct ConvexPair {
     rows: Vec<(f64, f64)>,
 }
 
+/// A pair with its plane distance d_p and that distance's 1-σ, where known.
+type ConvexDistance<'a> = (&'a ConvexPair, Option<f64>, Option<f64>);
+
 /// The convex fit of one side's pairs, then per pair d_p = n·(c − anchor) +
 /// D_segment and its 1-σ as the RANSAC path computes it (inlier RMS over
 /// √Σ∂e²); `None` with fewer inlier matches than that path needs.
@@ -974,7 +983,7 @@ fn convex_distances<'a>(
     pairs: &'a [ConvexPair],
     convex: &ConvexOptions,
     sfm: &SfmOptions,
-) -> Result<Vec<(&'a ConvexPair, Option<f64>, Option<f64>)>, BuildError> {
+) -> Result<Vec<ConvexDistance<'a>>, BuildError> {
     let mut used: Vec<u64> = pairs.iter().map(|p| p.segment).collect();
     used.sort_unstable();
     used.dedup();

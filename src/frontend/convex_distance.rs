@@ -66,7 +66,7 @@ pub enum ConvexError {
 
 /// Column-compressed matrix from (row, col, value) triplets.
 fn csc(rows: usize, cols: usize, mut triplets: Vec<(usize, usize, f64)>) -> CscMatrix<f64> {
-    triplets.sort_by(|a, b| (a.1, a.0).cmp(&(b.1, b.0)));
+    triplets.sort_by_key(|a| (a.1, a.0));
     let mut colptr = vec![0usize; cols + 1];
     for t in &triplets {
         colptr[t.1 + 1] += 1;

@@ -83,11 +83,7 @@ struct Line<'a> {
 
 impl Line<'_> {
     fn err(&self, message: impl Into<String>) -> G2oError {
-        G2oError::File(TextFileError::parse(
-            &self.path,
-            self.number,
-            message.into(),
-        ))
+        G2oError::File(TextFileError::parse(self.path, self.number, message.into()))
     }
     fn expect_len(&self, n: usize, what: &str) -> Result<(), G2oError> {
         if self.tokens.len() != n {
@@ -284,7 +280,7 @@ impl G2oProblem {
         for e in &edges {
             if e.from == e.to {
                 return Err(G2oError::File(TextFileError::parse(
-                    &path,
+                    path,
                     e.line,
                     format!("edge connects vertex {} to itself", e.from),
                 )));
@@ -293,7 +289,7 @@ impl G2oProblem {
                 for id in [e.from, e.to] {
                     if !vertices.contains_key(&id) {
                         return Err(G2oError::File(TextFileError::parse(
-                            &path,
+                            path,
                             e.line,
                             format!("edge refers to vertex {id}, which has no VERTEX line"),
                         )));
@@ -302,7 +298,7 @@ impl G2oProblem {
             }
             NoiseModel::from_information_like_gtsam(&e.information).map_err(|err| {
                 G2oError::File(TextFileError::parse(
-                    &path,
+                    path,
                     e.line,
                     format!("bad information matrix: {err}"),
                 ))
