@@ -34,6 +34,34 @@ fn solve(file: &GraphFile, config: Config) -> MapResult {
     .unwrap()
 }
 
+/// The joint configuration on `file` with `options`.
+fn solve_joint(file: &GraphFile, options: &SolverOptions) -> MapResult {
+    run(
+        file,
+        "graph.json",
+        Config::Joint,
+        &GraphSelection::default(),
+        options,
+        false,
+    )
+    .unwrap()
+}
+
+/// Two joint solves at one optimum: final costs within `relative` of each other
+/// and every stalk within `metres`.
+fn assert_same_optimum(a: &MapResult, b: &MapResult, relative: f64, metres: f64) {
+    let (ca, cb) = (
+        a.solve.as_ref().unwrap().final_cost,
+        b.solve.as_ref().unwrap().final_cost,
+    );
+    assert!((ca - cb).abs() <= relative * ca, "{ca} {cb}");
+    assert_eq!(a.stalks.len(), b.stalks.len());
+    for (p, q) in a.stalks.iter().zip(&b.stalks) {
+        let d = Vector3::from(p.ground_point) - Vector3::from(q.ground_point);
+        assert!(d.norm() < metres, "{}: {d}", p.key);
+    }
+}
+
 fn both(run_: &SimulatedRun) -> (Metrics, Metrics, MapResult) {
     let (file, _) = build_graph(&run_.measurements, &BuilderOptions::default()).unwrap();
     let paper = solve(&file, Config::Paper);
@@ -415,32 +443,18 @@ fn joint_runs_without_the_paper_estimate() {
 fn schur_and_cholesky_agree_on_a_corn_row() {
     let r = sim("conventional", 6, 12.0, &[]);
     let (file, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
-    let solve_with = |linear| {
-        run(
+    let solve_with = |linear_solver| {
+        solve_joint(
             &file,
-            "graph.json",
-            Config::Joint,
-            &GraphSelection::default(),
             &SolverOptions {
-                linear_solver: linear,
+                linear_solver,
                 ..SolverOptions::default()
             },
-            false,
         )
-        .unwrap()
     };
     let chol = solve_with(rowslam::solvers::LinearSolverKind::Cholesky);
     let schur = solve_with(rowslam::solvers::LinearSolverKind::Schur);
-    let (a, b) = (chol.solve.unwrap(), schur.solve.unwrap());
-    assert!(
-        (a.final_cost - b.final_cost).abs() <= 1e-6 * a.final_cost,
-        "{a:?} {b:?}"
-    );
-    assert_eq!(chol.stalks.len(), schur.stalks.len());
-    for (p, q) in chol.stalks.iter().zip(&schur.stalks) {
-        let d = Vector3::from(p.ground_point) - Vector3::from(q.ground_point);
-        assert!(d.norm() < 1e-4, "{}: {d}", p.key);
-    }
+    assert_same_optimum(&chol, &schur, 1e-6, 1e-4);
 }
 
 /// The carried stalk retraction (the joint default) changes LM's path, not the
@@ -475,38 +489,21 @@ fn carried_and_plain_stalk_retractions_reach_the_same_optimum() {
     assert!(stalks > 20 && hosts.len() == stalks);
 
     let solve_with = |carry_points, linear_solver| {
-        run(
+        solve_joint(
             &file,
-            "graph.json",
-            Config::Joint,
-            &GraphSelection::default(),
             &SolverOptions {
                 carry_points,
                 linear_solver,
                 relative_tolerance: 1e-12,
                 ..SolverOptions::default()
             },
-            false,
         )
-        .unwrap()
     };
     let plain = solve_with(false, LinearSolverKind::Cholesky);
-    let a = plain.solve.as_ref().unwrap();
     for linear in [LinearSolverKind::Cholesky, LinearSolverKind::Schur] {
         let carried = solve_with(true, linear);
-        let b = carried.solve.as_ref().unwrap();
-        assert!(b.usable, "{b:?}");
-        assert!(
-            (a.final_cost - b.final_cost).abs() <= 1e-8 * a.final_cost,
-            "{} {}",
-            a.final_cost,
-            b.final_cost
-        );
-        assert_eq!(plain.stalks.len(), carried.stalks.len());
-        for (p, q) in plain.stalks.iter().zip(&carried.stalks) {
-            let d = Vector3::from(p.ground_point) - Vector3::from(q.ground_point);
-            assert!(d.norm() < 1e-5, "{}: {d}", p.key);
-        }
+        assert!(carried.solve.as_ref().unwrap().usable);
+        assert_same_optimum(&plain, &carried, 1e-8, 1e-5);
     }
 }
 
