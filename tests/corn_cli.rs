@@ -58,6 +58,19 @@ fn simulate_optimize_eval_and_ablate_from_the_command_line() {
                 .unwrap();
         assert_eq!(out["config"], config);
     }
+    // --trace: the graph's name, a header, then one line per tried step of the
+    // joint solve, as the result file records them.
+    let traced_path = dir.join("traced.result.json");
+    let traced = rowslam(&["optimize", s(&graph), "--trace", "-o", s(&traced_path)]);
+    assert!(traced.status.success());
+    let stderr = String::from_utf8_lossy(&traced.stderr);
+    let traced: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&traced_path).unwrap()).unwrap();
+    let trials = traced["solve"]["trials"].as_array().unwrap();
+    assert!(!trials.is_empty());
+    assert_eq!(stderr.lines().count(), 2 + trials.len(), "{stderr}");
+    assert!(stderr.starts_with(s(&graph)), "{stderr}");
+
     let lines = ok(&[
         "eval",
         s(&run.join("paper.result.json")),

@@ -363,6 +363,52 @@ fn gauss_newton_and_lm_agree_on_a_2d_graph() {
     assert!((a - b).abs() < 1e-6 * a, "LM {a} GN {b}");
 }
 
+/// The tried steps retrace the solve: the first starts at the initial cost and
+/// the last accepted one ends at the solution's cost, both recomputed from the
+/// graph; accepted candidates are the cost history in order, rejected ones raised
+/// the cost and are retried at the same iteration with a larger λ; gain ratios are
+/// the actual over the predicted decrease. MIT.g2o from its file rejects steps.
+#[test]
+fn trials_retrace_the_solve() {
+    let problem = G2oProblem::read(dataset("MIT.g2o")).unwrap();
+    let graph = problem.graph().unwrap();
+    let initial = problem.initial_values().unwrap();
+    let (_, solution) = solve_file(&dataset("MIT.g2o"), false);
+    let report = &solution.report;
+    let trials = &report.trials;
+    assert_eq!(trials.len(), report.linear_solves);
+    assert!((trials[0].cost - graph.cost(&initial).unwrap()).abs() < 1e-9 * trials[0].cost);
+    let accepted: Vec<_> = trials.iter().filter(|t| t.accepted).collect();
+    assert_eq!(accepted.len(), report.iterations);
+    let final_cost = graph.cost(&solution.values).unwrap();
+    let last = accepted.last().unwrap();
+    assert!((last.candidate_cost - final_cost).abs() < 1e-9 * final_cost);
+    for (t, h) in accepted.iter().zip(&report.cost_history[1..]) {
+        assert_eq!(t.candidate_cost, *h);
+    }
+    let rejected: Vec<_> = trials.iter().filter(|t| !t.accepted).collect();
+    assert!(!rejected.is_empty());
+    for pair in trials.windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        if a.accepted {
+            assert_eq!(b.cost, a.candidate_cost);
+            assert_eq!(b.iteration, a.iteration + 1);
+        } else {
+            assert!(a.candidate_cost > a.cost || !a.candidate_cost.is_finite());
+            assert_eq!((b.cost, b.iteration), (a.cost, a.iteration));
+            assert!(b.lambda > a.lambda);
+        }
+    }
+    for t in trials {
+        let ratio = (t.cost - t.candidate_cost) / t.predicted_decrease;
+        assert!((t.gain_ratio - ratio).abs() < 1e-12 * ratio.abs().max(1.0));
+        assert!(t.largest_step > 0.0 && t.largest_step <= t.step_norm);
+        assert!(t.step_cosine.abs() <= 1.0 + 1e-12);
+        let key = t.largest_key.as_str();
+        assert!(graph.keys().iter().any(|k| k.to_string() == key), "{key}");
+    }
+}
+
 // ---- the command line ----
 
 fn rowslam(args: &[&str]) -> std::process::Output {
@@ -437,11 +483,41 @@ fn one_and_two_threads_give_identical_bits() {
             }
             let report = json["report"].as_object_mut().unwrap();
             report.retain(|k, _| !k.ends_with("_seconds") && k != "threads");
+            for trial in report["trials"].as_array_mut().unwrap() {
+                trial.as_object_mut().unwrap().remove("seconds");
+            }
             outputs.push((json, std::fs::read(&out_file).unwrap()));
         }
         assert_eq!(outputs[0].0, outputs[1].0, "{name}: reports differ");
         assert!(outputs[0].1 == outputs[1].1, "{name}: estimates differ");
     }
+}
+
+/// `--trace` prints a header and one line per tried step, rejected ones marked.
+#[test]
+fn trace_prints_every_tried_step() {
+    let out = rowslam(&[
+        "g2o",
+        "solve",
+        dataset("MIT.g2o").to_str().unwrap(),
+        "--trace",
+        "--json",
+    ]);
+    assert!(out.status.success());
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let trials = json["report"]["trials"].as_array().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert!(
+        lines[0].contains("gain") && lines[0].contains("cos prev"),
+        "{stderr}"
+    );
+    assert_eq!(lines.len(), 1 + trials.len(), "{stderr}");
+    let rejected = trials.iter().filter(|t| t["accepted"] == false).count();
+    assert_eq!(
+        lines.iter().filter(|l| l.ends_with("rejected")).count(),
+        rejected
+    );
 }
 
 /// With GTSAM installed (ROWSLAM_PYTHON names a Python that has it; .ci/run sets it),

@@ -57,6 +57,9 @@ pub fn run(command: BalCommand) -> anyhow::Result<()> {
             .with_context(|| format!("writing {}", out.display()))?;
     }
     let report = &solution.report;
+    if solver.trace {
+        eprint!("{}", crate::solvers::trial_table(&report.trials));
+    }
     let dataset = file
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

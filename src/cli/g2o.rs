@@ -83,6 +83,9 @@ pub fn run(command: G2oCommand) -> anyhow::Result<()> {
                 problem.write(out, &solution.values)?;
             }
             let report = &solution.report;
+            if solver.trace {
+                eprint!("{}", crate::solvers::trial_table(&report.trials));
+            }
             let dataset = file
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())

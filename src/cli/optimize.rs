@@ -18,7 +18,7 @@ use super::solver_args::{DampingArg, LinearArg};
 use crate::eval::{evaluate, Metrics};
 use crate::mapping::{run, MapResult};
 use crate::sim::Truth;
-use crate::solvers::{Damping, LinearSolverKind, SolverOptions};
+use crate::solvers::{trial_table, Damping, LinearSolverKind, SolverOptions};
 
 #[derive(Args)]
 pub struct OptimizeArgs {
@@ -54,6 +54,11 @@ pub struct OptimizeArgs {
     /// result, poses and planes in `covariances`.
     #[arg(long)]
     covariances: bool,
+    /// Print every tried LM step of each run's joint solve to stderr: λ, cost
+    /// change against the model's prediction, gain ratio, step length, its cosine
+    /// with the previous step, and the variable that moved most.
+    #[arg(long)]
+    trace: bool,
     /// Runs solved at once (each on one thread).
     #[arg(short = 'j', long, default_value_t = 1)]
     jobs: usize,
@@ -229,6 +234,10 @@ fn solve_one(
         args.covariances,
     )
     .with_context(|| format!("{}: {} configuration", graph.display(), config.name()))?;
+    if let (true, Some(solve)) = (args.trace, &result.solve) {
+        // One call, so batch runs' tables do not interleave.
+        eprint!("{}:\n{}", graph.display(), trial_table(&solve.trials));
+    }
     result
         .write(out)
         .with_context(|| format!("{}: cannot write", out.display()))?;

@@ -54,6 +54,11 @@ pub struct SolverArgs {
     pub relative_tolerance: f64,
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
+    /// Print every tried step to stderr (λ, cost change against the model's
+    /// prediction, gain ratio, step length and direction, the variable that moved
+    /// most).
+    #[arg(long)]
+    pub trace: bool,
 }
 
 impl SolverArgs {

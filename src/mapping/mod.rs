@@ -23,7 +23,7 @@ use crate::graph::io::{
 };
 use crate::graph::{FactorKind, Key, Value, Values};
 use crate::solvers::covariance::marginal_covariances;
-use crate::solvers::{optimize, SolverOptions};
+use crate::solvers::{optimize, SolverOptions, StepTrial};
 
 pub const RESULT_FORMAT: &str = "rowslam-result";
 pub const RESULT_VERSION: u32 = 1;
@@ -115,6 +115,10 @@ pub struct SolveSummary {
     /// Cost after each accepted step, from the initial one.
     #[serde(default)]
     pub cost_history: Vec<f64>,
+    /// Every tried step (λ, predicted and actual decrease, step length and the
+    /// variable that moved most).
+    #[serde(default)]
+    pub trials: Vec<StepTrial>,
     /// Where the solve's time went (s): linearization (cost included), symbolic
     /// analysis, numeric factorization, triangular solves.
     #[serde(default)]
@@ -412,6 +416,7 @@ pub fn run(
                 linear_solves: report.linear_solves,
                 skipped_trials: report.skipped_trials,
                 cost_history: report.cost_history.clone(),
+                trials: report.trials.clone(),
                 linearize_seconds: report.linearize_seconds,
                 symbolic_seconds: report.symbolic_seconds,
                 factorize_seconds: report.factorize_seconds,

@@ -17,7 +17,7 @@ use super::diagnostics;
 use super::linear::{CholeskyError, LinearSolver};
 use super::normal_equations::NormalEquations;
 use super::options::{Damping, LambdaSchedule};
-use super::report::{SolveReport, Termination};
+use super::report::{SolveReport, StepTrial, Termination};
 use super::{LinearSolverKind, Method, SolverError, SolverOptions};
 use crate::graph::{FactorGraph, Key, Value, Values};
 
@@ -92,6 +92,55 @@ fn raise(lambda: &mut f64, nu: &mut f64, schedule: LambdaSchedule) {
     }
 }
 
+/// The record of one tried step; `costs` are (current, candidate, predicted decrease).
+#[allow(clippy::too_many_arguments)]
+fn trial(
+    ne: &NormalEquations,
+    delta: &[f64],
+    previous: &[f64],
+    iteration: usize,
+    lambda: f64,
+    (cost, candidate_cost, predicted): (f64, f64, f64),
+    accepted: bool,
+    seconds: f64,
+) -> StepTrial {
+    let norm = |x: &[f64]| x.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let step_norm = norm(delta);
+    let step_cosine = if previous.len() == delta.len() && step_norm > 0.0 {
+        let dot: f64 = delta.iter().zip(previous).map(|(a, b)| a * b).sum();
+        let p = norm(previous);
+        if p > 0.0 {
+            dot / (step_norm * p)
+        } else {
+            0.0
+        }
+    } else {
+        0.0
+    };
+    let (offsets, dims) = (ne.pattern.offsets(), ne.pattern.dims());
+    let (largest_step, block) = (0..dims.len())
+        .map(|b| (norm(&delta[offsets[b]..offsets[b] + dims[b]]), b))
+        .fold((0.0, 0), |best, x| if x.0 > best.0 { x } else { best });
+    StepTrial {
+        iteration,
+        lambda,
+        cost,
+        candidate_cost,
+        predicted_decrease: predicted,
+        gain_ratio: (cost - candidate_cost) / predicted,
+        step_norm,
+        step_cosine,
+        largest_key: ne
+            .variable_of_block
+            .get(block)
+            .map(|&i| ne.keys[i].to_string())
+            .unwrap_or_default(),
+        largest_step,
+        accepted,
+        seconds,
+    }
+}
+
 /// Minimises the graph's cost from `initial`, holding the keys in `fixed` constant.
 pub fn optimize(
     graph: &FactorGraph,
@@ -152,6 +201,8 @@ pub fn optimize(
     let mut sensitivity = vec![0.0; n];
     let mut lambda = options.initial_lambda;
     let mut nu = 2.0;
+    // The last accepted step, for the trials' cosines.
+    let mut previous_step: Vec<f64> = Vec::new();
     let mut kept = Kept {
         hessian: vec![0.0; ne.hessian.len()],
         gradient: vec![0.0; n],
@@ -293,7 +344,18 @@ pub fn optimize(
             } else {
                 candidate_cost.is_finite() && actual > 0.0 && predicted > 0.0
             };
+            report.trials.push(trial(
+                &ne,
+                &delta,
+                &previous_step,
+                report.iterations,
+                damping,
+                (cost, candidate_cost, predicted),
+                taken,
+                start.elapsed().as_secs_f64(),
+            ));
             if taken {
+                previous_step.clone_from(&delta);
                 if options.method == Method::LevenbergMarquardt {
                     lower(
                         &mut lambda,

@@ -14,7 +14,7 @@ pub mod report;
 
 pub use least_squares::{optimize, Solution};
 pub use options::{Damping, LambdaSchedule, LinearSolverKind, Method, SolverOptions};
-pub use report::{SolveReport, Termination};
+pub use report::{trial_table, SolveReport, StepTrial, Termination};
 
 use crate::graph::{FactorError, FactorKind, GraphError, Key};
 

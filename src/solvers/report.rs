@@ -4,7 +4,7 @@
 use std::fmt;
 use std::time::Duration;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::{LinearSolverKind, Method};
 
@@ -70,6 +70,72 @@ impl fmt::Display for Termination {
     }
 }
 
+/// One tried step: what the model promised, what the cost did, and where the step
+/// went (Ceres' per-iteration summary, plus the variable that moved most, which is
+/// where a slow solve's trouble usually is).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepTrial {
+    /// The outer iteration the try belongs to (a rejected try repeats it).
+    pub iteration: usize,
+    /// LM's λ for this try (0 for Gauss-Newton).
+    pub lambda: f64,
+    /// Cost at the current estimate and at the candidate (infinite if it could
+    /// not be evaluated).
+    pub cost: f64,
+    pub candidate_cost: f64,
+    /// Decrease the linear model predicts, and the gain ratio actual / predicted.
+    pub predicted_decrease: f64,
+    pub gain_ratio: f64,
+    /// ‖δ‖ over all unknowns, and the cosine between δ and the last accepted step
+    /// (0 before the first): near −1, consecutive steps undo each other.
+    pub step_norm: f64,
+    pub step_cosine: f64,
+    /// The variable with the longest step block, and that length.
+    pub largest_key: String,
+    pub largest_step: f64,
+    pub accepted: bool,
+    /// Since the solve started (s).
+    pub seconds: f64,
+}
+
+/// Tried steps as a table, one line per try (for `--trace`).
+pub fn trial_table(trials: &[StepTrial]) -> String {
+    let mut out = format!(
+        "{:>4} {:>10} {:>15} {:>16} {:>15} {:>7} {:>7} {:>9}  {:<10} {:>9} {:>6}\n",
+        "iter",
+        "lambda",
+        "cost",
+        "cost change",
+        "predicted",
+        "gain",
+        "|step|",
+        "cos prev",
+        "largest",
+        "its step",
+        "time s"
+    );
+    for t in trials {
+        let line = format!(
+            "{:>4} {:>10.2e} {:>15.6e} {:>16.6e} {:>15.6e} {:>7.3} {:>7.2e} {:>9.3}  {:<10} {:>9.2e} {:>6.3} {}\n",
+            t.iteration,
+            t.lambda,
+            t.cost,
+            t.cost - t.candidate_cost,
+            t.predicted_decrease,
+            t.gain_ratio,
+            t.step_norm,
+            t.step_cosine,
+            t.largest_key,
+            t.largest_step,
+            t.seconds,
+            if t.accepted { "" } else { "rejected" }
+        );
+        out += line.trim_end();
+        out.push('\n');
+    }
+    out
+}
+
 /// The record of one solve.
 #[derive(Clone, Debug, Serialize)]
 pub struct SolveReport {
@@ -86,6 +152,8 @@ pub struct SolveReport {
     pub skipped_trials: usize,
     /// Cost after each accepted step, starting with the initial cost.
     pub cost_history: Vec<f64>,
+    /// Every tried step, accepted or not, in order.
+    pub trials: Vec<StepTrial>,
     pub variables: usize,
     pub unknowns: usize,
     pub factors: usize,
@@ -115,6 +183,7 @@ impl SolveReport {
             linear_solves: 0,
             skipped_trials: 0,
             cost_history: Vec::new(),
+            trials: Vec::new(),
             variables: 0,
             unknowns: 0,
             factors: 0,
