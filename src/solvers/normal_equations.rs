@@ -200,7 +200,9 @@ fn linearize_factor(
         kind: entry.kind,
         source,
     })?;
-    if !out.cost.is_finite() || out.jacobian.iter().any(|v| !v.is_finite()) {
+    // v·0 is 0 for every finite v and NaN otherwise: one branch-free pass.
+    let jacobian_finite = out.jacobian.iter().map(|v| v * 0.0).sum::<f64>() == 0.0;
+    if !out.cost.is_finite() || !jacobian_finite {
         return Err(SolverError::NonFinite {
             what: format!(
                 "factor {i} ({}) on {} has a non-finite residual or Jacobian",

@@ -54,9 +54,8 @@ impl Factor for ScaledBetweenSE3 {
         match jacobian {
             None => plain.evaluate(&values[..2], residual, None),
             Some(j) => {
-                let mut poses = DMatrix::zeros(6, 12);
-                plain.evaluate(&values[..2], residual, Some(&mut poses))?;
-                j.view_mut((0, 0), (6, 12)).copy_from(&poses);
+                // The plain factor fills the poses' 6×12 block of j in place.
+                plain.evaluate(&values[..2], residual, Some(&mut *j))?;
                 let xi = Vector6::from_column_slice(residual.as_slice());
                 let mut eta = Vector6::zeros();
                 let t = self
