@@ -7,8 +7,9 @@
 use nalgebra::Vector3;
 use rowslam::eval::{evaluate, Metrics};
 use rowslam::frontend::builder::{build_graph, BuildError, BuilderOptions};
+use rowslam::frontend::cut_boxes::CutBoxes;
 use rowslam::frontend::initializer::InitError;
-use rowslam::graph::io::{GraphFile, GraphSelection};
+use rowslam::graph::io::{GraphFile, GraphSelection, Measurement};
 use rowslam::mapping::{run, Config, MapResult};
 use rowslam::sim::{simulate, Scenario, SimulatedRun};
 use rowslam::solvers::SolverOptions;
@@ -94,6 +95,49 @@ fn joint_beats_the_paper_estimator_against_the_truth() {
     );
     assert!(joint.recall > 0.8 && joint.precision > 0.7, "{joint:?}");
     assert!(joint.ate_m < paper.ate_m);
+}
+
+/// A box cut by the image border measured from its uncut edge (the default) maps
+/// the stalks closer to the truth than its centre does: ε1 on each of three 30 m
+/// rows, and 5 % on their mean (≈ 12 % measured, README "Boxes cut by the image
+/// border"). The same measurements go into both graphs.
+#[test]
+fn cut_boxes_measured_from_their_uncut_edge_map_stalks_closer_to_the_truth() {
+    let (mut centre, mut edge) = (Vec::new(), Vec::new());
+    for seed in 1..=3 {
+        let r = sim("conventional", seed, 30.0, &[]);
+        for (cut_boxes, eps1) in [
+            (CutBoxes::Centre, &mut centre),
+            (CutBoxes::UncutEdge, &mut edge),
+        ] {
+            let options = BuilderOptions {
+                cut_boxes,
+                ..Default::default()
+            };
+            let (file, _) = build_graph(&r.measurements, &options).unwrap();
+            let moved = file
+                .factors
+                .iter()
+                .filter(|f| {
+                    matches!(
+                        f.measurement,
+                        Measurement::StalkDetection {
+                            centre_u: Some(_),
+                            ..
+                        }
+                    )
+                })
+                .count();
+            assert_eq!(moved > 0, cut_boxes == CutBoxes::UncutEdge, "{moved}");
+            let joint = solve(&file, Config::Joint);
+            eps1.push(evaluate(&joint, &file, &r.truth).unwrap().eps1_cm);
+        }
+    }
+    for (c, e) in centre.iter().zip(&edge) {
+        assert!(e < c, "ε1 uncut edge {edge:?} against centre {centre:?}");
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(mean(&edge) < 0.95 * mean(&centre), "{edge:?} {centre:?}");
 }
 
 #[test]

@@ -55,6 +55,7 @@ fn small_file() -> GraphFile {
         detection: 0,
         track: 7,
         bbox: [300.0, 100.0, 330.0, 400.0],
+        centre_u: None,
     };
     f.add(
         FactorKind::StalkDetection,
@@ -102,6 +103,47 @@ fn a_graph_file_reads_back_equal_and_builds_every_factor() {
     let graph = back.to_graph(&sel).unwrap();
     assert_eq!(graph.len(), 3);
     assert!(graph.entries().iter().all(|e| e.kernel.is_none()));
+}
+
+/// A detection whose builder placed the axis of a cut box (`centre_u`) reads
+/// back with it, leaves it out of the file when unset, and its factor measures
+/// (centre_u, v of the box centre): the same residual as an uncut box centred there.
+#[test]
+fn a_placed_axis_is_what_the_detection_factor_measures() {
+    let with_axis = |bbox: [f64; 4], centre_u: Option<f64>| {
+        let mut f = small_file();
+        for r in &mut f.factors {
+            if let Measurement::StalkDetection {
+                bbox: b,
+                centre_u: c,
+                ..
+            } = &mut r.measurement
+            {
+                (*b, *c) = (bbox, centre_u);
+            }
+        }
+        f
+    };
+    let cut = with_axis([0.0, 100.0, 12.0, 400.0], Some(-3.0));
+    let path = temp("cut.json");
+    cut.write(&path).unwrap();
+    assert_eq!(GraphFile::read(&path).unwrap(), cut);
+    assert!(std::fs::read_to_string(&path)
+        .unwrap()
+        .contains("\"centre_u\":-3.0"));
+    small_file().write(&path).unwrap();
+    assert!(!std::fs::read_to_string(&path).unwrap().contains("centre_u"));
+
+    let cost = |f: &GraphFile| {
+        let graph = f.to_graph(&GraphSelection::default()).unwrap();
+        graph.cost(&f.values().unwrap()).unwrap()
+    };
+    let same_point = with_axis([-18.0, 100.0, 12.0, 400.0], None);
+    assert_eq!(cost(&cut), cost(&same_point));
+    assert_ne!(
+        cost(&cut),
+        cost(&with_axis([0.0, 100.0, 12.0, 400.0], None))
+    );
 }
 
 fn parse_err(text: &str) -> GraphFileError {

@@ -10,6 +10,7 @@ use crate::eval::tum::{self, TumTrajectory};
 use crate::eval::{evaluate, Metrics, StalkError};
 use crate::frontend::builder::{BuilderOptions, SfmEstimator};
 use crate::frontend::convex_distance::{ConvexOptions, DataTerm};
+use crate::frontend::cut_boxes::CutBoxes;
 use crate::graph::io::{GraphFile, GraphSelection};
 use crate::graph::{FactorKind, RobustKernel};
 use crate::mapping::{parse_kinds, run, Config, MapResult};
@@ -58,6 +59,10 @@ pub struct SimulateArgs {
     /// the raw odometry chain, which the paper's estimate always uses.
     #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
     pose_graph_start: bool,
+    /// What a box cut by the left or right image border measures: the uncut
+    /// edge less half its track's median width (the default), or its centre.
+    #[arg(long, value_enum, default_value = "uncut-edge")]
+    cut_boxes: CutBoxesArg,
     /// Every camera's intrinsics: d435 (640×480, the default), d435-424x240,
     /// or terrasentia (the real rover's rectified 832×468 camera).
     #[arg(long, value_name = "MODEL")]
@@ -95,6 +100,12 @@ pub enum SfmArg {
     L1,
     /// Convex, Huber data term (k = 2 px).
     Huber,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum CutBoxesArg {
+    UncutEdge,
+    Centre,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -239,6 +250,10 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
         refine_extrinsics: args.refine_extrinsics,
         odometry_scale_sigma: (args.odometry_scale > 0.0).then_some(args.odometry_scale),
         pose_graph_start: args.pose_graph_start,
+        cut_boxes: match args.cut_boxes {
+            CutBoxesArg::UncutEdge => CutBoxes::UncutEdge,
+            CutBoxesArg::Centre => CutBoxes::Centre,
+        },
         sfm_estimator: match args.sfm_estimator {
             SfmArg::Ransac => SfmEstimator::Ransac,
             SfmArg::L1 => convex(DataTerm::L1),

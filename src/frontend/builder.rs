@@ -13,6 +13,7 @@ use std::collections::BTreeMap;
 use nalgebra::Vector3;
 
 use super::convex_distance::{solve_segments, ConvexOptions, DistanceRow};
+use super::cut_boxes::{uncut_centres, CutBoxes};
 use super::initializer::{self, InitError, PaperEstimate};
 use super::observations::Measurements;
 use super::sfm_distance::{estimate_plane_distance, linearized_rows, SfmError, SfmOptions};
@@ -49,6 +50,10 @@ pub struct BuilderOptions {
     /// where IRLS over-states the curvature, and long rows converged slowly
     /// (README, "Field scale").
     pub detection_kernel: Option<RobustKernel>,
+    /// What a box cut by the image border measures: by default the uncut edge
+    /// less half the track's width ([`super::cut_boxes`]; ε1 0.67 → 0.60 cm on
+    /// 30 m conventional rows, README "Boxes cut by the image border").
+    pub cut_boxes: CutBoxes,
     pub sfm_kernel: Option<RobustKernel>,
     pub sfm: SfmOptions,
     /// With `Some(σ)`, the odometry's scale error is a variable `k0` (translation
@@ -102,6 +107,7 @@ impl Default for BuilderOptions {
             smoothness_sigmas: [0.02, 0.01],
             sfm_sigma_floor: 0.025,
             detection_kernel: Some(RobustKernel::Cauchy(8.0)),
+            cut_boxes: CutBoxes::UncutEdge,
             sfm_kernel: Some(RobustKernel::Huber(1.345)),
             sfm: SfmOptions::default(),
             sfm_estimator: SfmEstimator::Ransac,
@@ -479,7 +485,14 @@ pub fn build_graph(
         frames.sort_unstable();
         let k = segment[frames[frames.len() / 2]];
         stalk_segment.insert(s, (k, camera));
-        for &i in dets {
+        let centres = match options.cut_boxes {
+            CutBoxes::UncutEdge => {
+                let boxes: Vec<[f64; 4]> = dets.iter().map(|&i| m.detections[i].bbox).collect();
+                uncut_centres(&boxes, f64::from(m.sides[camera].intrinsics.width))
+            }
+            CutBoxes::Centre => vec![None; dets.len()],
+        };
+        for (&i, centre_u) in dets.iter().zip(centres) {
             let d = &m.detections[i];
             let meas = Measurement::StalkDetection {
                 camera: 1 + camera,
@@ -487,6 +500,7 @@ pub fn build_graph(
                 detection: d.id,
                 track,
                 bbox: d.bbox,
+                centre_u,
             };
             file.add(
                 FactorKind::StalkDetection,

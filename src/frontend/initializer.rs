@@ -273,6 +273,7 @@ pub fn paper_estimate_from(
             camera,
             detection,
             bbox,
+            centre_u,
             ..
         } = &r.measurement
         else {
@@ -300,7 +301,7 @@ pub fn paper_estimate_from(
         };
         let cam = world_from_camera(file, pose, *camera)?;
         let k = file.cameras[*camera].intrinsics;
-        let centre = crate::graph::camera::box_centre(bbox);
+        let centre = crate::graph::camera::detection_point(bbox, *centre_u);
         let ray = cam.rotation.act(&k.ray(&centre));
         // n·(t + λr) + d = 0 with n·t + d = d_p at the camera centre.
         let along = plane.normal().vector().dot(&ray);

@@ -7,6 +7,7 @@
 pub use crate::graph::camera;
 pub mod builder;
 pub mod convex_distance;
+pub mod cut_boxes;
 pub mod ground_plane;
 pub mod initializer;
 pub mod observations;

@@ -135,6 +135,14 @@ pub fn box_centre(bbox: &[f64; 4]) -> Vector2<f64> {
     Vector2::new(0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3]))
 }
 
+/// The point a stalk detection measures: its box centre, with u replaced by
+/// `centre_u` where the builder placed the axis itself (a box cut by the image
+/// border, [`crate::frontend::cut_boxes`]).
+pub fn detection_point(bbox: &[f64; 4], centre_u: Option<f64>) -> Vector2<f64> {
+    let c = box_centre(bbox);
+    Vector2::new(centre_u.unwrap_or(c.x), c.y)
+}
+
 /// body_from_camera for a camera at `position` (body frame) looking along
 /// `forward` with image-up roughly `up`; the optical axes follow from them.
 pub fn mount(position: Vector3<f64>, forward: Vector3<f64>, up: Vector3<f64>) -> Option<SE3> {

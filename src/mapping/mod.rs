@@ -220,8 +220,8 @@ struct StalkTrack {
     /// Graph-file camera index.
     camera: usize,
     ground: Key,
-    /// (detection id, keyframe, box).
-    boxes: Vec<(usize, usize, [f64; 4])>,
+    /// (detection id, keyframe, box, the axis u of a cut box).
+    boxes: Vec<(usize, usize, [f64; 4], Option<f64>)>,
 }
 
 /// Every stalk's detections, from the graph's detection records.
@@ -233,6 +233,7 @@ fn stalk_tracks(file: &GraphFile) -> BTreeMap<Key, StalkTrack> {
             frame,
             detection,
             bbox,
+            centre_u,
             ..
         } = r.measurement
         {
@@ -244,7 +245,7 @@ fn stalk_tracks(file: &GraphFile) -> BTreeMap<Key, StalkTrack> {
                         boxes: Vec::new(),
                     })
                     .boxes
-                    .push((detection, frame, bbox));
+                    .push((detection, frame, bbox, centre_u));
             }
         }
     }
@@ -261,7 +262,7 @@ fn axis_height_from_rays(
     u: &Vector3<f64>,
 ) -> f64 {
     let mut heights = Vec::new();
-    for (_, frame, bbox) in &track.boxes {
+    for (_, frame, bbox, centre_u) in &track.boxes {
         let (Some(Value::SE3(x)), Some(cam)) = (
             values.value(Key::new('x', *frame as u64)),
             file.cameras.get(track.camera),
@@ -272,7 +273,7 @@ fn axis_height_from_rays(
             continue;
         };
         let world_from_camera = x.compose(&body_from_camera);
-        let centre = crate::graph::camera::box_centre(bbox);
+        let centre = crate::graph::camera::detection_point(bbox, *centre_u);
         let r = world_from_camera.rotation.act(&cam.intrinsics.ray(&centre));
         let (w0, b, rr) = (s - world_from_camera.translation, u.dot(&r), r.dot(&r));
         let denom = rr - b * b; // |u| = 1

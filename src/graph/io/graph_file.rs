@@ -192,13 +192,17 @@ pub enum Measurement {
     },
     /// \[x, p\]: the row direction in camera coordinates.
     CornLine { camera: usize, direction: [f64; 3] },
-    /// \[x, s, g\]: the box of detection `detection` (id) at keyframe `frame`.
+    /// \[x, s, g\]: the box of detection `detection` (id) at keyframe `frame`;
+    /// the factor measures its centre, or (u = `centre_u`, v of the centre) where
+    /// the builder placed the axis of a box cut by the image border.
     StalkDetection {
         camera: usize,
         frame: usize,
         detection: usize,
         track: u64,
         bbox: [f64; 4],
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        centre_u: Option<f64>,
     },
     /// \[s, plane\]: the point lies on the plane.
     PointOnPlane,
@@ -488,11 +492,17 @@ impl GraphFile {
                     v,
                 ))
             }
-            Measurement::StalkDetection { camera, bbox, .. } => {
+            Measurement::StalkDetection {
+                camera,
+                bbox,
+                centre_u,
+                ..
+            } => {
                 want("xsg")?;
                 finite(bbox)?;
+                finite(&[centre_u.unwrap_or(0.0)])?;
                 let (body_from_camera, k) = mounting(*camera)?;
-                let centre = crate::graph::camera::box_centre(bbox);
+                let centre = crate::graph::camera::detection_point(bbox, *centre_u);
                 Box::new(StalkDetectionFactor::new(
                     pose(keys[0]),
                     point(keys[1]),
