@@ -5,7 +5,7 @@ comes from `rowslam simulate` + `rowslam ablate --json` (or `optimize`/`eval`).
 
 Usage: python3 scripts/corn_study.py [--seeds 5] [--length-m 30] [--out out/study]
            [--presets conventional,organic,windy] [--set KEY=VALUE ...]
-           [--skip-robustness] [--skip-ablation]
+           [--simulate-args "--cut-boxes centre"] [--skip-robustness] [--skip-ablation]
 Writes OUT/study.json and prints Markdown tables.
 """
 import argparse, json, os, statistics, subprocess, sys
@@ -22,12 +22,12 @@ def sh(binary, *args):
     return out.stdout
 
 
-def simulate(binary, out, preset, seed, length, sets=()):
+def simulate(binary, out, preset, seed, length, sets=(), extra=()):
     run = os.path.join(out, "%s-%d%s" % (preset, seed, "-" + "-".join(s.replace("=", "") for s in sets) if sets else ""))
     args = ["simulate", "--preset", preset, "--seed", str(seed), "--length-m", str(length), "-o", run, "--force", "--json"]
     for s in sets:
         args += ["--set", s]
-    sh(binary, *args)
+    sh(binary, *args, *extra)
     return os.path.join(run, "graph.json")
 
 
@@ -52,6 +52,7 @@ def main():
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "study"))
     ap.add_argument("--bin", default=None)
     ap.add_argument("--set", action="append", default=[], help="scenario override for every run")
+    ap.add_argument("--simulate-args", default="", help="extra `simulate` flags, e.g. '--cut-boxes centre'")
     ap.add_argument("--skip-robustness", action="store_true")
     ap.add_argument("--skip-ablation", action="store_true")
     a = ap.parse_args()
@@ -67,7 +68,7 @@ def main():
     for preset in a.presets.split(","):
         per_seed = []
         for seed in seeds:
-            rows = ablate(binary, simulate(binary, a.out, preset, seed, a.length_m, a.set), full=not a.skip_ablation)
+            rows = ablate(binary, simulate(binary, a.out, preset, seed, a.length_m, a.set, a.simulate_args.split()), full=not a.skip_ablation)
             by = {r["name"]: r for r in rows}
             per_seed.append({"seed": seed, "rows": rows})
             for r in rows:
