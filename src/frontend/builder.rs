@@ -51,7 +51,7 @@ pub struct BuilderOptions {
     /// (README, "Field scale").
     pub detection_kernel: Option<RobustKernel>,
     /// What a box cut by the image border measures: by default the uncut edge
-    /// less half the track's width ([`super::cut_boxes`]; ε1 0.67 → 0.60 cm on
+    /// less half the track's width ([`super::cut_boxes`]; ε1 0.67 → 0.59 cm on
     /// 30 m conventional rows, README "Boxes cut by the image border").
     pub cut_boxes: CutBoxes,
     pub sfm_kernel: Option<RobustKernel>,

@@ -3,8 +3,8 @@
 //! A side camera sweeps along the row, so every stalk track starts and ends with
 //! boxes that the left or right image border cuts (about a fifth of all boxes in
 //! the simulated rows). The centre of a cut box is the centre of the visible part,
-//! off the stalk's axis by half the hidden width: up to ten pixels, several times
-//! the edge jitter. The uncut edge is still where the stalk's silhouette ends, and
+//! off the stalk's axis by half the hidden width: 14 px at the median on the
+//! simulated 300 m rows (4.5σ of a box centre), up to 50. The uncut edge is still where the stalk's silhouette ends, and
 //! the track's other boxes say how wide that silhouette is (the stalk stays at one
 //! depth while it crosses the image), so the axis is the uncut edge less half the
 //! track's median uncut width.
