@@ -361,6 +361,30 @@ fn field_scale_defaults_are_on_and_can_be_switched_off() {
     let flag = dir.join("flag");
     ok(&[&base[..], &["--pose-graph-start", "-o", s(&flag)]].concat());
     assert_eq!(pose(&graph_of(&flag), "x40"), pose(&g_on, "x40"));
+    // Cut boxes: moved to their uncut edge by default, their centres with
+    // `--cut-boxes centre`; the records are otherwise the same.
+    let moved = |g: &serde_json::Value| {
+        g["factors"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|f| f["measurement"].get("centre_u").is_some())
+            .count()
+    };
+    let centre = dir.join("centre");
+    ok(&[&base[..], &["--cut-boxes", "centre", "-o", s(&centre)]].concat());
+    let g_centre = graph_of(&centre);
+    assert!(moved(&g_on) > 0 && moved(&g_centre) == 0);
+    assert_eq!(
+        g_on["factors"].as_array().unwrap().len(),
+        g_centre["factors"].as_array().unwrap().len()
+    );
+    assert!(err(&[
+        &base[..],
+        &["--cut-boxes", "middle", "-o", s(&dir.join("bad"))]
+    ]
+    .concat())
+    .contains("--cut-boxes"));
     // The cap can be lifted; both solves converge on this short row.
     for cap in ["3", "inf"] {
         let out: serde_json::Value = serde_json::from_str(&ok(&[
