@@ -92,53 +92,32 @@ fn raise(lambda: &mut f64, nu: &mut f64, schedule: LambdaSchedule) {
     }
 }
 
-/// The record of one tried step; `costs` are (current, candidate, predicted decrease).
-#[allow(clippy::too_many_arguments)]
-fn trial(
-    ne: &NormalEquations,
-    delta: &[f64],
-    previous: &[f64],
-    iteration: usize,
-    lambda: f64,
-    (cost, candidate_cost, predicted): (f64, f64, f64),
-    accepted: bool,
-    seconds: f64,
-) -> StepTrial {
-    let norm = |x: &[f64]| x.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let step_norm = norm(delta);
-    let step_cosine = if previous.len() == delta.len() && step_norm > 0.0 {
-        let dot: f64 = delta.iter().zip(previous).map(|(a, b)| a * b).sum();
-        let p = norm(previous);
-        if p > 0.0 {
-            dot / (step_norm * p)
-        } else {
-            0.0
-        }
-    } else {
-        0.0
-    };
+/// ‖x‖₂.
+fn norm(x: &[f64]) -> f64 {
+    x.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+/// cos ∠(a, b), 0 when either is empty or zero (no previous step yet).
+fn cosine(a: &[f64], b: &[f64]) -> f64 {
+    let scale = norm(a) * norm(b);
+    if a.len() != b.len() || scale == 0.0 {
+        return 0.0;
+    }
+    a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>() / scale
+}
+
+/// The variable whose block of `delta` is longest, and that length.
+fn longest_block(ne: &NormalEquations, delta: &[f64]) -> (String, f64) {
     let (offsets, dims) = (ne.pattern.offsets(), ne.pattern.dims());
-    let (largest_step, block) = (0..dims.len())
+    let (length, block) = (0..dims.len())
         .map(|b| (norm(&delta[offsets[b]..offsets[b] + dims[b]]), b))
         .fold((0.0, 0), |best, x| if x.0 > best.0 { x } else { best });
-    StepTrial {
-        iteration,
-        lambda,
-        cost,
-        candidate_cost,
-        predicted_decrease: predicted,
-        gain_ratio: (cost - candidate_cost) / predicted,
-        step_norm,
-        step_cosine,
-        largest_key: ne
-            .variable_of_block
-            .get(block)
-            .map(|&i| ne.keys[i].to_string())
-            .unwrap_or_default(),
-        largest_step,
-        accepted,
-        seconds,
-    }
+    let key = ne
+        .variable_of_block
+        .get(block)
+        .map(|&i| ne.keys[i].to_string())
+        .unwrap_or_default();
+    (key, length)
 }
 
 /// Minimises the graph's cost from `initial`, holding the keys in `fixed` constant.
@@ -344,16 +323,21 @@ pub fn optimize(
             } else {
                 candidate_cost.is_finite() && actual > 0.0 && predicted > 0.0
             };
-            report.trials.push(trial(
-                &ne,
-                &delta,
-                &previous_step,
-                report.iterations,
-                damping,
-                (cost, candidate_cost, predicted),
-                taken,
-                start.elapsed().as_secs_f64(),
-            ));
+            let (largest_key, largest_step) = longest_block(&ne, &delta);
+            report.trials.push(StepTrial {
+                iteration: report.iterations,
+                lambda: damping,
+                cost,
+                candidate_cost,
+                predicted_decrease: predicted,
+                gain_ratio: actual / predicted,
+                step_norm: norm(&delta),
+                step_cosine: cosine(&delta, &previous_step),
+                largest_key,
+                largest_step,
+                accepted: taken,
+                seconds: start.elapsed().as_secs_f64(),
+            });
             if taken {
                 previous_step.clone_from(&delta);
                 if options.method == Method::LevenbergMarquardt {

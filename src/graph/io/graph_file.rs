@@ -500,7 +500,9 @@ impl GraphFile {
             } => {
                 want("xsg")?;
                 finite(bbox)?;
-                finite(&[centre_u.unwrap_or(0.0)])?;
+                if let Some(u) = centre_u {
+                    finite(&[*u])?;
+                }
                 let (body_from_camera, k) = mounting(*camera)?;
                 let centre = crate::graph::camera::detection_point(bbox, *centre_u);
                 Box::new(StalkDetectionFactor::new(
