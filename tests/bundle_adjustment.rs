@@ -296,3 +296,76 @@ fn capped_point_steps_reach_the_same_optimum() {
     .validate()
     .is_err());
 }
+
+/// Inner iterations with the cameras held finish every point alone: each lands
+/// where LM over the points only (cameras fixed) puts it, and a pass reports the
+/// graph's own cost before and after (every factor here sees one point). A whole
+/// solve with them reaches the optimum of a solve without.
+#[test]
+fn inner_iterations_finish_each_point_alone() {
+    use rowslam::solvers::inner_iterations::InnerIterations;
+    let text = synthetic_bal(7, 6, 120, 0.5);
+    let problem = BalProblem::parse(Path::new("synthetic.txt"), &text).unwrap();
+    let (graph, initial) = (problem.graph(), problem.values());
+    let cameras: BTreeSet<Key> = (0..6).map(|i| camera_key(i).key()).collect();
+    let points_only = optimize(
+        &graph,
+        &initial,
+        &cameras,
+        &SolverOptions {
+            relative_tolerance: 1e-14,
+            absolute_tolerance: 1e-14,
+            ..marquardt(LinearSolverKind::Cholesky)
+        },
+    )
+    .unwrap();
+
+    let keys: Vec<Key> = initial.keys().collect();
+    let mut state: Vec<Value> = initial.iter().map(|(_, v)| *v).collect();
+    let mut inner = InnerIterations::new(&graph, &keys, &state, |i| !cameras.contains(&keys[i]));
+    assert_eq!(inner.len(), 120);
+    let mut cost = graph.cost(&initial).unwrap();
+    for _ in 0..10 {
+        let pass = inner.run(&graph, &mut state);
+        let mut values = initial.clone();
+        for (k, v) in keys.iter().zip(&state) {
+            values.insert_value(*k, *v);
+        }
+        let after = graph.cost(&values).unwrap();
+        assert!((pass.before - cost).abs() <= 1e-9 * cost, "{} vs {cost}", pass.before);
+        assert!((pass.after - after).abs() <= 1e-9 * after, "{} vs {after}", pass.after);
+        assert!(after <= cost);
+        cost = after;
+    }
+    let reference = points_only.report.final_cost;
+    assert!((cost - reference).abs() <= 1e-9 * reference, "{cost} vs {reference}");
+    for (k, v) in keys.iter().zip(&state) {
+        let (Value::Point3(p), Some(Value::Point3(q))) = (v, points_only.values.value(*k)) else {
+            continue;
+        };
+        // 1e-4: a point seen from nearly one direction is flat along its ray.
+        assert!((p - q).norm() < 1e-4, "{k}: {p} vs {q}");
+    }
+
+    let with = |inner_iterations| {
+        optimize(
+            &graph,
+            &initial,
+            &BTreeSet::new(),
+            &SolverOptions {
+                inner_iterations,
+                ..marquardt(LinearSolverKind::Schur)
+            },
+        )
+        .unwrap()
+        .report
+    };
+    let (a, b) = (with(true), with(false));
+    assert!(a.termination.is_converged(), "{a}");
+    assert!(
+        (a.final_cost - b.final_cost).abs() <= 1e-6 * b.final_cost,
+        "with {} without {}",
+        a.final_cost,
+        b.final_cost
+    );
+}

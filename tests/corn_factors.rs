@@ -9,8 +9,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rowslam::frontend::camera::mount;
 use rowslam::graph::factors::{
-    CornLineFactor, GnssFactor, GroundPlaneFactor, ParallelPlanesFactor, PerpendicularPlanesFactor,
-    Pinhole, PlaneDistanceFactor, PointOnPlaneFactor, StalkDetectionFactor,
+    CornLineFactor, GnssFactor, GravityFactor, GroundPlaneFactor, ParallelPlanesFactor,
+    PerpendicularPlanesFactor, Pinhole, PlaneDistanceFactor, PointOnPlaneFactor,
+    StalkDetectionFactor,
 };
 use rowslam::graph::key::{G, P, S, X};
 use rowslam::graph::testing::{
@@ -219,6 +220,59 @@ fn gnss_jacobian_matches_numerical() {
             Vector3::new(far, 0.2, 0.6),
         );
         check(&f, &[Value::SE3(x)]);
+    }
+}
+
+#[test]
+fn gravity_jacobians_match_numerical() {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    for case in 0..50 {
+        let far = if case % 2 == 0 { 0.0 } else { 500.0 };
+        let x = body_pose(&mut rng, far);
+        let up = Unit3::new(Vector3::z() + small(&mut rng, 0.3)).unwrap();
+        check(&GravityFactor::new(X(0), up), &[Value::SE3(x)]);
+    }
+}
+
+/// The residual is zero for the true up (Rᵀẑ) whatever the yaw and position,
+/// and for a pose tilted by a small angle about a horizontal axis a its length
+/// is the tilt (to second order) and its direction is a's, turned by 90°.
+#[test]
+fn gravity_residual_is_the_tilt() {
+    let mut rng = ChaCha8Rng::seed_from_u64(18);
+    let residual = |f: &GravityFactor, x: &SE3| analytic_jacobian(f, &[Value::SE3(*x)]).0;
+    for _ in 0..20 {
+        let level = SE3::new(
+            SO3::exp(&Vector3::new(0.0, 0.0, rng.random_range(-3.0..3.0))),
+            small(&mut rng, 100.0),
+        );
+        let truth = SE3::new(SO3::exp(&small(&mut rng, 0.3)), level.translation)
+            .compose(&SE3::new(level.rotation, Vector3::zeros()));
+        let up = Unit3::new(truth.rotation.inverse().act(&Vector3::z())).unwrap();
+        let f = GravityFactor::new(X(0), up);
+        assert!(residual(&f, &truth).norm() < 1e-12);
+        let yawed = SE3::new(
+            SO3::exp(&Vector3::new(0.0, 0.0, 0.7)).compose(&truth.rotation),
+            truth.translation + Vector3::new(3.0, -2.0, 1.0),
+        );
+        assert!(residual(&f, &yawed).norm() < 1e-12);
+        let angle = 1e-3;
+        let axis = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            0.0,
+        )
+        .normalize();
+        let tilted = SE3::new(
+            SO3::exp(&(axis * angle)).compose(&truth.rotation),
+            truth.translation,
+        );
+        let r = residual(&f, &tilted);
+        assert!((r.norm() - angle).abs() < 1e-9, "{} vs {angle}", r.norm());
+        // R·u moves toward axis × ẑ: the residual in the world tangent basis.
+        let basis = Unit3::new(Vector3::z()).unwrap().basis();
+        let moved = basis * r;
+        assert!((moved.normalize() - axis.cross(&Vector3::z())).norm() < 1e-6);
     }
 }
 

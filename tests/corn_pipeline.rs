@@ -551,6 +551,35 @@ fn carried_and_plain_stalk_retractions_reach_the_same_optimum() {
     }
 }
 
+/// Inner iterations (every stalk re-minimized alone after each step) change the
+/// path, not the optimum, and on a row that the joint step alone takes a dozen
+/// iterations over they take fewer.
+#[test]
+fn inner_iterations_reach_the_same_optimum_in_fewer_steps() {
+    let r = sim("conventional", 4, 30.0, &[]);
+    let (file, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
+    let solve_with = |inner_iterations, relative_tolerance| {
+        solve_joint(
+            &file,
+            &SolverOptions {
+                inner_iterations,
+                relative_tolerance,
+                ..rowslam::mapping::joint_solver_options()
+            },
+        )
+    };
+    let (with, without) = (solve_with(true, 1e-12), solve_with(false, 1e-12));
+    assert_same_optimum(&with, &without, 1e-8, 1e-5);
+    let iterations = |m: &MapResult| m.solve.as_ref().unwrap().iterations;
+    let (with, without) = (solve_with(true, 1e-6), solve_with(false, 1e-6));
+    assert!(
+        iterations(&with) < iterations(&without),
+        "{} vs {}",
+        iterations(&with),
+        iterations(&without)
+    );
+}
+
 /// Covariances of a consistent run: every stalk gets one, positive definite and
 /// of centimetre size, and the result file keeps them for eval.
 #[test]

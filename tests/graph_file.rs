@@ -71,6 +71,15 @@ fn small_file() -> GraphFile {
         vec![0.03],
         None,
     );
+    f.add(
+        FactorKind::Gravity,
+        &[X(1).key()],
+        Measurement::Gravity {
+            up: [0.01, -0.02, 1.0],
+        },
+        vec![0.005; 2],
+        None,
+    );
     f
 }
 
@@ -88,7 +97,7 @@ fn a_graph_file_reads_back_equal_and_builds_every_factor() {
     let back = GraphFile::read(&path).unwrap();
     assert_eq!(back, f);
     let graph = back.to_graph(&GraphSelection::default()).unwrap();
-    assert_eq!(graph.len(), 4);
+    assert_eq!(graph.len(), 5);
     let values = back.values().unwrap();
     assert!(graph.cost(&values).unwrap().is_finite());
     // Planes keep their anchors 500 m out.
@@ -101,7 +110,7 @@ fn a_graph_file_reads_back_equal_and_builds_every_factor() {
     sel.disabled.insert(FactorKind::StalkOnPlane);
     sel.kernels.push((FactorKind::StalkDetection, None));
     let graph = back.to_graph(&sel).unwrap();
-    assert_eq!(graph.len(), 3);
+    assert_eq!(graph.len(), 4);
     assert!(graph.entries().iter().all(|e| e.kernel.is_none()));
 }
 
@@ -212,6 +221,14 @@ fn bad_graph_files_are_named_errors() {
         (
             Box::new(|v| v["factors"][0]["sigmas"][0] = (-1.0).into()),
             "factor 0 (pose_prior)",
+        ),
+        (
+            Box::new(|v| v["factors"][4]["measurement"]["up"] = serde_json::json!([0.0, 0.0, 0.0])),
+            "factor 4 (gravity): up is zero or not finite",
+        ),
+        (
+            Box::new(|v| v["factors"][4]["sigmas"] = serde_json::json!([0.005])),
+            "factor 4 (gravity): 1 sigmas",
         ),
     ];
     for (edit, expected) in cases {

@@ -7,7 +7,7 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use nalgebra::{Vector2, Vector3};
 use rowslam::frontend::observations::Detection;
-use rowslam::graph::SE3;
+use rowslam::graph::{Unit3, SE3};
 use rowslam::sim::{simulate, Scenario, Scene, SimulatedRun};
 
 fn preset(name: &str) -> Scenario {
@@ -169,6 +169,36 @@ fn consistent_odometry_residuals_are_white_with_the_reported_sigmas() {
         let (mean, sd) = mean_sd(values);
         assert!((sd - 1.0).abs() < 0.1, "axis {axis}: whitened sd {sd:.3}");
         assert!(mean.abs() < 0.15, "axis {axis}: whitened mean {mean:.3}");
+    }
+}
+
+/// The gravity observations scatter about the true up with the reported σ on a
+/// consistent run (no accelerometer bias), and no more than reported on a
+/// conventional one, whose σ includes the bias that tilts them all alike.
+#[test]
+fn gravity_observations_scatter_about_the_true_up_as_reported() {
+    for (name, low, high) in [("consistent", 0.85, 1.15), ("conventional", 0.3, 1.15)] {
+        let mut scenario = preset(name);
+        scenario.set("run.length_m=60").unwrap();
+        let run = run(&scenario, 5);
+        let gravity = &run.measurements.gravity;
+        assert_eq!(gravity.len(), run.truth.trajectory.len(), "{name}");
+        let mut whitened = Vec::new();
+        for o in gravity {
+            let truth = run.truth.trajectory[o.keyframe].to_se3().unwrap();
+            let up = truth.rotation.inverse().act(&Vector3::z());
+            let tilt = Unit3::new(up).unwrap().basis().transpose() * o.up;
+            whitened.extend([tilt.x / o.sigma, tilt.y / o.sigma]);
+        }
+        let square = whitened.iter().map(|v| v * v).sum::<f64>() / whitened.len() as f64;
+        assert!(
+            (low..high).contains(&square),
+            "{name}: mean whitened² {square:.3}"
+        );
+        if name == "consistent" {
+            let (mean, _) = mean_sd(&whitened);
+            assert!(mean.abs() < 0.1, "whitened mean {mean:.3}");
+        }
     }
 }
 

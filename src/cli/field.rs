@@ -59,6 +59,10 @@ pub struct SimulateArgs {
     /// the raw odometry chain, which the paper's estimate always uses.
     #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
     pose_graph_start: bool,
+    /// Give every keyframe a `gravity` factor: the body's up direction read from
+    /// the IMU's accelerometer (roll and pitch); `false` leaves them out.
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
+    gravity: bool,
     /// What a box cut by the left or right image border measures: the uncut
     /// edge less half its track's median width (the default), or its centre.
     #[arg(long, value_enum, default_value = "uncut-edge")]
@@ -118,7 +122,7 @@ pub enum ConfigArg {
 pub struct SelectionArgs {
     /// Leave out a factor kind (repeatable): odometry, ground_plane, corn_line,
     /// stalk_detection, stalk_on_plane, stalk_on_ground, plane_perpendicular,
-    /// plane_parallel, plane_smoothness, sfm_distance, pose_prior, gnss.
+    /// plane_parallel, plane_smoothness, sfm_distance, pose_prior, gnss, gravity.
     #[arg(long = "disable", value_name = "KIND")]
     disable: Vec<String>,
     /// Robust kernel per kind: `stalk_detection=cauchy:2`, `sfm_distance=none`.
@@ -250,6 +254,7 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
         refine_extrinsics: args.refine_extrinsics,
         odometry_scale_sigma: (args.odometry_scale > 0.0).then_some(args.odometry_scale),
         pose_graph_start: args.pose_graph_start,
+        gravity: args.gravity,
         cut_boxes: match args.cut_boxes {
             CutBoxesArg::UncutEdge => CutBoxes::UncutEdge,
             CutBoxesArg::Centre => CutBoxes::Centre,

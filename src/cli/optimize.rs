@@ -50,6 +50,10 @@ pub struct OptimizeArgs {
     /// plain s + δs. The same to first order, so the optimum is the same.
     #[arg(long, value_enum, default_value = "carried")]
     stalk_retraction: StalkRetractionArg,
+    /// After each LM step, re-minimize every stalk alone with the rest held
+    /// (Ceres' inner iterations); `false` takes the joint step alone.
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
+    inner_iterations: bool,
     /// Also compute marginal covariances (joint): every stalk's 3×3 in the
     /// result, poses and planes in `covariances`.
     #[arg(long)]
@@ -215,6 +219,7 @@ fn solve_one(
         max_point_step: (args.max_stalk_step != f64::INFINITY).then_some(args.max_stalk_step),
         relative_tolerance: args.relative_tolerance,
         carry_points: matches!(args.stalk_retraction, StalkRetractionArg::Carried),
+        inner_iterations: args.inner_iterations,
         damping: match args.damping {
             DampingArg::Levenberg => Damping::Levenberg,
             DampingArg::Marquardt => Damping::Marquardt,

@@ -54,6 +54,10 @@ pub struct SolverArgs {
     pub relative_tolerance: f64,
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
+    /// After each LM step, re-minimize every point alone with the rest held
+    /// (Ceres' inner iterations).
+    #[arg(long)]
+    pub inner_iterations: bool,
     /// Print every tried step to stderr (λ, cost change against the model's
     /// prediction, gain ratio, step length and direction, the variable that moved
     /// most).
@@ -87,6 +91,7 @@ impl SolverArgs {
             }),
             relative_tolerance: self.relative_tolerance,
             threads: self.threads,
+            inner_iterations: self.inner_iterations,
             linear_solver: match linear {
                 LinearArg::Cholesky => LinearSolverKind::Cholesky,
                 LinearArg::Schur => LinearSolverKind::Schur,

@@ -76,6 +76,11 @@ pub struct BuilderOptions {
     /// starts from the raw odometry chain. The paper's own estimate
     /// (`--config paper`) always uses the raw chain.
     pub pose_graph_start: bool,
+    /// Add a `gravity` factor at every keyframe with a gravity observation
+    /// (roll and pitch from the accelerometer, [`super::gravity`]). On by default:
+    /// the wheel odometry's pitch drift otherwise bends a long row up or down by
+    /// metres, which only the ground planes' weak curvature holds (README, "Field scale").
+    pub gravity: bool,
 }
 
 /// The default 1-σ of the odometry's scale error `k0`.
@@ -115,6 +120,7 @@ impl Default for BuilderOptions {
             refine_extrinsics: false,
             extrinsic_sigmas: [0.01; 6],
             pose_graph_start: true,
+            gravity: true,
         }
     }
 }
@@ -307,6 +313,11 @@ fn check(m: &Measurements) -> Result<(), BuildError> {
             return bad("corn-line observation", i, why);
         }
     }
+    for (i, o) in m.gravity.iter().enumerate() {
+        if let Err(why) = keyframe(o.keyframe).and(unit(&o.up)).and(sigma(o.sigma)) {
+            return bad("gravity observation", i, why);
+        }
+    }
     for (i, o) in m.gnss.iter().enumerate() {
         let finite = if o.position.iter().all(|v| v.is_finite()) {
             Ok(())
@@ -462,6 +473,16 @@ pub fn build_graph(
             &[x(g.keyframe)],
             meas,
             vec![g.sigma; 3],
+            None,
+        );
+    }
+
+    for o in m.gravity.iter().filter(|_| options.gravity) {
+        file.add(
+            FactorKind::Gravity,
+            &[x(o.keyframe)],
+            Measurement::Gravity { up: o.up.into() },
+            vec![o.sigma; 2],
             None,
         );
     }
@@ -667,7 +688,7 @@ pub fn build_graph(
 }
 
 /// The trajectory the motion factors alone give: odometry (and its scale
-/// variable), the first-pose prior and GNSS, solved by LM from the odometry
+/// variable), the first-pose prior, GNSS and gravity, solved by LM from the odometry
 /// chain moved onto the fixes ([`initializer::align_to_gnss`], which removes the
 /// chain's gross scale and heading error so the solve starts in the right basin).
 /// A long row drifts by metres before its far headland's fixes; starting the
@@ -685,6 +706,7 @@ fn pose_graph_start(
         FactorKind::Odometry,
         FactorKind::PosePrior,
         FactorKind::Gnss,
+        FactorKind::Gravity,
         FactorKind::OdometryScale,
     ];
     let selection = crate::graph::io::GraphSelection {

@@ -29,6 +29,9 @@ pub struct Measurements {
     /// Matched pixel pairs inside boxes between two side frames (the SfM input).
     pub matches: Vec<FrameMatches>,
     pub gnss: Vec<GnssFix>,
+    /// The body's up direction from the accelerometer ([`super::gravity`]).
+    #[serde(default)]
+    pub gravity: Vec<GravityObservation>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -107,5 +110,14 @@ pub struct FrameMatches {
 pub struct GnssFix {
     pub keyframe: usize,
     pub position: Vector3<f64>,
+    pub sigma: f64,
+}
+
+/// The body's up direction (against gravity) at a keyframe, in the body frame,
+/// with its 1-σ (rad) per tangent axis.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GravityObservation {
+    pub keyframe: usize,
+    pub up: Vector3<f64>,
     pub sigma: f64,
 }

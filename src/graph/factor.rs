@@ -42,6 +42,8 @@ pub enum FactorKind {
     SfmDistance,
     PosePrior,
     Gnss,
+    /// The IMU's gravity direction on a pose (roll and pitch).
+    Gravity,
     /// A prior on a camera's mounting (body_from_camera), when it is refined.
     ExtrinsicPrior,
     /// A point's pixel in a bundle-adjustment camera.
@@ -51,7 +53,7 @@ pub enum FactorKind {
 }
 
 impl FactorKind {
-    pub const ALL: [FactorKind; 16] = [
+    pub const ALL: [FactorKind; 17] = [
         FactorKind::Odometry,
         FactorKind::LoopClosure,
         FactorKind::GroundPlane,
@@ -65,6 +67,7 @@ impl FactorKind {
         FactorKind::SfmDistance,
         FactorKind::PosePrior,
         FactorKind::Gnss,
+        FactorKind::Gravity,
         FactorKind::ExtrinsicPrior,
         FactorKind::Reprojection,
         FactorKind::OdometryScale,
@@ -86,6 +89,7 @@ impl FactorKind {
             FactorKind::SfmDistance => "sfm_distance",
             FactorKind::PosePrior => "pose_prior",
             FactorKind::Gnss => "gnss",
+            FactorKind::Gravity => "gravity",
             FactorKind::ExtrinsicPrior => "extrinsic_prior",
             FactorKind::Reprojection => "reprojection",
             FactorKind::OdometryScale => "odometry_scale",

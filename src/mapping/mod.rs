@@ -317,6 +317,8 @@ pub fn joint_solver_options() -> SolverOptions {
         max_point_step: Some(DEFAULT_MAX_STALK_STEP_M),
         // README, "Field scale": stalks carried by their host keyframe's step.
         carry_points: true,
+        // README, "Field scale": each step ends with every stalk re-minimized alone.
+        inner_iterations: true,
         ..SolverOptions::default()
     }
 }

@@ -10,7 +10,8 @@
 //! - `consistent`: nothing the backend does not model, every noise drawn from the
 //!   Gaussian its record reports — straight parallel rows on one tilted plane, no
 //!   lean, sway, weeds, occlusion, drift or false positives, box centres on the exact
-//!   axis projection plus N(0, σ²), unbiased random misses, both rows seen.
+//!   axis projection plus N(0, σ²), unbiased random misses, both rows seen, an
+//!   accelerometer without bias.
 
 use super::{Scenario, SimError};
 
@@ -96,4 +97,7 @@ fn consistent(s: &mut Scenario) {
     d.track_break_frames = 0;
     s.features.outlier_fraction = 0.0;
     s.features.leaf_fraction = 0.0;
+    // A bias tilts every gravity observation alike: not white, so not here.
+    s.imu.accel_bias_sd = 0.0;
+    s.imu.accel_random_walk = 0.0;
 }

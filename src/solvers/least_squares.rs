@@ -14,6 +14,7 @@ use std::time::Instant;
 
 use super::carried;
 use super::diagnostics;
+use super::inner_iterations::InnerIterations;
 use super::linear::{CholeskyError, LinearSolver};
 use super::normal_equations::NormalEquations;
 use super::options::{Damping, LambdaSchedule};
@@ -167,6 +168,10 @@ pub fn optimize(
     }
     SolveReport::add(&mut report.symbolic_seconds, t.elapsed());
 
+    let mut inner = (options.inner_iterations && options.method == Method::LevenbergMarquardt)
+        .then(|| InnerIterations::new(graph, &ne.keys, &state, |i| ne.block_of[i].is_some()))
+        .filter(|inner| !inner.is_empty());
+
     let mut cost = ne.cost;
     report.initial_cost = cost;
     report.cost_history.push(cost);
@@ -300,7 +305,12 @@ pub fn optimize(
             // after a rejection, while λ is still being raised, are judged by their
             // cost alone first and linearized only once taken.
             let t = Instant::now();
-            let candidate = ne.retract(&state, &delta);
+            let mut candidate = ne.retract(&state, &delta);
+            // The landmarks' own decrease counts as predicted: the joint model
+            // did not promise it, and the gain ratio must not credit it to λ.
+            if let Some(pass) = inner.as_mut().map(|i| i.run(graph, &mut candidate)) {
+                predicted += pass.before - pass.after;
+            }
             let evaluated = if cost_first {
                 ne.cost(graph, &candidate)
             } else {

@@ -6,6 +6,7 @@ pub mod carried;
 pub mod covariance;
 pub mod diagnostics;
 pub mod initialization;
+pub mod inner_iterations;
 pub mod least_squares;
 pub mod linear;
 pub mod normal_equations;

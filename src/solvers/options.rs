@@ -91,6 +91,9 @@ pub struct SolverOptions {
     /// LM: retract every Point3 that shares a factor with an SE3 pose carried by
     /// that pose's step ([`super::carried`]); first-order the same as s + δs.
     pub carry_points: bool,
+    /// LM: after each step, re-minimize every landmark alone
+    /// ([`super::inner_iterations`], Ceres' inner iterations).
+    pub inner_iterations: bool,
 }
 
 impl Default for SolverOptions {
@@ -109,6 +112,7 @@ impl Default for SolverOptions {
             linear_solver: LinearSolverKind::Cholesky,
             max_point_step: None,
             carry_points: false,
+            inner_iterations: false,
         }
     }
 }

@@ -20,7 +20,7 @@ use super::versioned::{parse_versioned, read_versioned, VersionedError};
 use super::PoseRecord;
 use crate::geo::GeoOrigin;
 use crate::graph::factors::{
-    BetweenSE3, CornLineFactor, GnssFactor, GroundPlaneFactor, ParallelPlanesFactor,
+    BetweenSE3, CornLineFactor, GnssFactor, GravityFactor, GroundPlaneFactor, ParallelPlanesFactor,
     PerpendicularPlanesFactor, Pinhole, PlaneDistanceFactor, PointOnPlaneFactor, PriorSE3,
     ScalarPriorFactor, ScaledBetweenSE3, StalkDetectionFactor, WithExtrinsic,
 };
@@ -221,6 +221,8 @@ pub enum Measurement {
         lever_arm: [f64; 3],
         position: [f64; 3],
     },
+    /// \[x\]: the IMU's up direction (against gravity) in the body frame.
+    Gravity { up: [f64; 3] },
 }
 
 /// Which records to use and how: the ablation and kernel switches.
@@ -561,6 +563,11 @@ impl GraphFile {
                     Vector3::from(*lever_arm),
                     Vector3::from(*position),
                 ))
+            }
+            Measurement::Gravity { up } => {
+                want("x")?;
+                let up = Unit3::new(Vector3::from(*up)).ok_or("up is zero or not finite")?;
+                Box::new(GravityFactor::new(pose(keys[0]), up))
             }
         };
         Ok(match extrinsic {

@@ -82,6 +82,36 @@ pub fn simulate(
         .collect()
 }
 
+/// The gravity observation at every keyframe, read by the frontend
+/// ([`crate::frontend::gravity`]) from the same samples a rendered run writes to
+/// `/back/imu`, with the accelerometer's noise from the scenario's `[imu]` spec.
+pub fn gravity(
+    s: &Scenario,
+    path: &RoverPath,
+    body_from_imu: &SE3,
+    stamps: &[f64],
+    seed: u64,
+) -> Vec<crate::frontend::observations::GravityObservation> {
+    use crate::frontend::gravity::{gravity_observations, GravityOptions};
+    let m = &s.imu;
+    let window_s = 1.0 / s.run.keyframe_rate_hz;
+    let duration = stamps.last().copied().unwrap_or(0.0) + window_s;
+    let samples: Vec<(f64, Vector3<f64>)> = simulate(s, path, body_from_imu, duration, seed)
+        .into_iter()
+        .map(|sample| (sample.t, sample.linear_acceleration))
+        .collect();
+    let options = GravityOptions {
+        window_s,
+        min_samples: 5,
+        white_sd_mps2: m.accel_noise_density * m.rate_hz.sqrt(),
+        // The bias as it has wandered by the end of the run.
+        bias_sd_mps2: (m.accel_bias_sd.powi(2) + m.accel_random_walk.powi(2) * duration).sqrt(),
+        gravity_mps2: m.gravity_mps2,
+        max_dynamic_mps2: 1.0,
+    };
+    gravity_observations(&samples, stamps, &body_from_imu.rotation, &options).0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

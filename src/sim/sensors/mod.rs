@@ -8,6 +8,7 @@
 //! - [`detector`]: side-camera boxes, misses, false positives, tracks, labels.
 //! - [`features`]: pixel matches inside boxes between side frames.
 //! - [`anchors`]: the first-pose prior and headland GNSS.
+//! - [`imu`]: the back camera's IMU, and the gravity direction read from it.
 //!
 //! Each draws from its own random stream, so the components are independent.
 
@@ -45,6 +46,8 @@ pub(crate) fn measure(
     let matches = features::simulate(s, scene, trajectory, &rig, &detected, seed);
     let first_pose = anchors::first_pose(s, trajectory, seed);
     let gnss = anchors::gnss(s, trajectory, seed);
+    let path = super::rover::RoverPath::new(s, scene, seed)?;
+    let gravity = imu::gravity(s, &path, &rig.body_from_back, &trajectory.stamps, seed);
     Ok(Sensed {
         measurements: Measurements {
             front: rig.front,
@@ -57,6 +60,7 @@ pub(crate) fn measure(
             detections: detected.detections,
             matches,
             gnss,
+            gravity,
         },
         detection_stalks: detected.labels,
     })

@@ -1,0 +1,241 @@
+//! Inner iterations: after each joint step, every landmark (a free Point3 that
+//! shares no factor with another) is re-minimized alone, the rest held, by a few
+//! damped Gauss-Newton steps on its own factors.
+//!
+//! This is Ceres' `use_inner_iterations` (Ceres Solver documentation, "Inner
+//! Iterations"; Ruhe & Wedin, "Algorithms for separable nonlinear least squares
+//! problems", SIAM Review 22(3), 1980): the joint step moves everything by the
+//! linear model, which for a landmark behind a redescending kernel (IRLS weights
+//! that change as it moves) is often far too short; the landmark's own 3-D
+//! problem is then finished exactly, at the cost of one more pass over the
+//! landmarks' factors. The decrease they bring is added to the joint model's
+//! predicted decrease, so the gain ratio still compares like with like.
+//!
+//! Ceres also stops running them once a pass lowers the cost by less than 1e-3
+//! of it. Not here: on a field row the irreducible cost is 10⁵ and the passes
+//! that matter, which end a long row's tail of slow stalk moves, lower it by
+//! 1–10 (README, "Field scale").
+
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+use super::normal_equations::State;
+use crate::graph::{FactorGraph, Value, Whitened};
+
+/// Gauss-Newton steps per landmark and pass.
+const STEPS: usize = 4;
+
+/// A landmark whose cost would fall by less than this fraction is left alone.
+const CONVERGED: f64 = 1e-9;
+
+/// One factor of a landmark: its index, its variables' state indices, and the
+/// column of the landmark in its Jacobian.
+struct LandmarkFactor {
+    factor: usize,
+    variables: Vec<usize>,
+    column: usize,
+}
+
+struct Landmark {
+    variable: usize,
+    factors: Vec<LandmarkFactor>,
+}
+
+pub struct InnerIterations {
+    landmarks: Vec<Landmark>,
+    /// Linearization buffers, one per (residual, columns) shape.
+    buffers: Vec<((usize, usize), Whitened)>,
+}
+
+/// What one pass did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PassResult {
+    /// Cost of the landmarks' factors before and after the pass.
+    pub before: f64,
+    pub after: f64,
+}
+
+impl InnerIterations {
+    /// The landmarks of `graph` among the free variables (`is_free` by state
+    /// index) of `state`, whose keys are `keys` (sorted, as the state).
+    pub fn new(
+        graph: &FactorGraph,
+        keys: &[crate::graph::Key],
+        state: &State,
+        is_free: impl Fn(usize) -> bool,
+    ) -> Self {
+        let index = |k: &crate::graph::Key| keys.binary_search(k).ok();
+        let is_point = |i: usize| matches!(state[i], Value::Point3(_)) && is_free(i);
+        let mut of_variable: Vec<Option<Vec<LandmarkFactor>>> =
+            (0..state.len()).map(|_| Some(Vec::new())).collect();
+        for (f, entry) in graph.entries().iter().enumerate() {
+            let Some(variables) = entry
+                .factor
+                .keys()
+                .iter()
+                .map(index)
+                .collect::<Option<Vec<_>>>()
+            else {
+                continue;
+            };
+            let points: Vec<usize> = variables.iter().copied().filter(|&i| is_point(i)).collect();
+            if points.len() > 1 {
+                // Not independent of each other: neither is minimized alone.
+                for p in points {
+                    of_variable[p] = None;
+                }
+                continue;
+            }
+            let Some(&p) = points.first() else { continue };
+            let position = variables.iter().position(|&i| i == p).unwrap_or(0);
+            let column = variables[..position].iter().map(|&i| state[i].dim()).sum();
+            if let Some(list) = &mut of_variable[p] {
+                list.push(LandmarkFactor {
+                    factor: f,
+                    variables,
+                    column,
+                });
+            }
+        }
+        let landmarks = of_variable
+            .into_iter()
+            .enumerate()
+            .filter_map(|(variable, factors)| {
+                let factors = factors?;
+                (is_point(variable) && !factors.is_empty())
+                    .then_some(Landmark { variable, factors })
+            })
+            .collect();
+        InnerIterations {
+            landmarks,
+            buffers: Vec::new(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.landmarks.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.landmarks.is_empty()
+    }
+
+    /// Re-minimizes every landmark of `state` in place. A landmark whose factors
+    /// cannot be evaluated finitely is left where it was.
+    pub fn run(&mut self, graph: &FactorGraph, state: &mut State) -> PassResult {
+        let mut result = PassResult::default();
+        for l in 0..self.landmarks.len() {
+            let (before, after) = self.minimize(graph, state, l);
+            result.before += before;
+            result.after += after;
+        }
+        result
+    }
+
+    /// The landmark's cost and, when asked, its 3×3 Gauss-Newton system.
+    fn linearize(
+        &mut self,
+        graph: &FactorGraph,
+        state: &State,
+        l: usize,
+        system: Option<(&mut Matrix3<f64>, &mut Vector3<f64>)>,
+    ) -> Option<f64> {
+        let entries = graph.entries();
+        let buffers = &mut self.buffers;
+        let mut cost = 0.0;
+        let mut system = system;
+        if let Some((h, g)) = system.as_mut() {
+            **h = Matrix3::zeros();
+            **g = Vector3::zeros();
+        }
+        for lf in &self.landmarks[l].factors {
+            let entry = &entries[lf.factor];
+            let vals: Vec<&Value> = lf.variables.iter().map(|&i| &state[i]).collect();
+            let shape = (
+                entry.factor.residual_dim(),
+                vals.iter().map(|v| v.dim()).sum::<usize>(),
+            );
+            let Some((h, g)) = system.as_mut() else {
+                // The cost alone: no Jacobian.
+                let out = buffer(buffers, shape);
+                entry.factor.evaluate(&vals, &mut out.residual, None).ok()?;
+                entry.noise.whiten_in_place(&mut out.residual);
+                cost += crate::graph::robust::loss(entry.kernel.as_ref(), out.residual.norm());
+                continue;
+            };
+            let out = buffer(buffers, shape);
+            entry.linearize_into(&vals, out).ok()?;
+            cost += out.cost;
+            let j = out.jacobian.columns(lf.column, 3);
+            **h += j.transpose() * j;
+            **g += j.transpose() * &out.residual;
+        }
+        cost.is_finite().then_some(cost)
+    }
+}
+
+/// The linearization buffer for a (residual, columns) shape.
+fn buffer(buffers: &mut Vec<((usize, usize), Whitened)>, shape: (usize, usize)) -> &mut Whitened {
+    let slot = match buffers.iter().position(|(s, _)| *s == shape) {
+        Some(i) => i,
+        None => {
+            buffers.push((
+                shape,
+                Whitened {
+                    residual: DVector::zeros(shape.0),
+                    jacobian: DMatrix::zeros(shape.0, shape.1),
+                    cost: 0.0,
+                },
+            ));
+            buffers.len() - 1
+        }
+    };
+    &mut buffers[slot].1
+}
+
+impl InnerIterations {
+    /// A few damped Gauss-Newton steps on landmark `l`: (cost before, after).
+    fn minimize(&mut self, graph: &FactorGraph, state: &mut State, l: usize) -> (f64, f64) {
+        let variable = self.landmarks[l].variable;
+        let (mut h, mut g) = (Matrix3::zeros(), Vector3::zeros());
+        let Some(start) = self.linearize(graph, state, l, Some((&mut h, &mut g))) else {
+            return (0.0, 0.0);
+        };
+        let mut cost = start;
+        let mut lambda = 1e-6 * h.trace().max(1e-12) / 3.0;
+        for _ in 0..STEPS {
+            let Value::Point3(p) = state[variable] else {
+                break;
+            };
+            let Some(step) = (h + Matrix3::identity() * lambda)
+                .cholesky()
+                .map(|c| c.solve(&-g))
+            else {
+                break;
+            };
+            // Converged already: the model promises next to nothing.
+            if -0.5 * g.dot(&step) <= CONVERGED * cost {
+                break;
+            }
+            state[variable] = Value::Point3(p + step);
+            match self.linearize(graph, state, l, None) {
+                Some(c) if c < cost => {
+                    let converged = cost - c <= CONVERGED * cost;
+                    cost = c;
+                    lambda = (lambda / 10.0).max(1e-12);
+                    if converged
+                        || self
+                            .linearize(graph, state, l, Some((&mut h, &mut g)))
+                            .is_none()
+                    {
+                        break;
+                    }
+                }
+                _ => {
+                    state[variable] = Value::Point3(p);
+                    lambda *= 10.0;
+                }
+            }
+        }
+        (start, cost)
+    }
+}
