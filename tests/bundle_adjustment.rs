@@ -322,7 +322,8 @@ fn inner_iterations_finish_each_point_alone() {
 
     let keys: Vec<Key> = initial.keys().collect();
     let mut state: Vec<Value> = initial.iter().map(|(_, v)| *v).collect();
-    let mut inner = InnerIterations::new(&graph, &keys, &state, |i| !cameras.contains(&keys[i]));
+    let mut inner =
+        InnerIterations::new(&graph, &keys, &state, |i| !cameras.contains(&keys[i]), None);
     assert_eq!(inner.len(), 120);
     let mut cost = graph.cost(&initial).unwrap();
     for _ in 0..10 {
@@ -332,13 +333,24 @@ fn inner_iterations_finish_each_point_alone() {
             values.insert_value(*k, *v);
         }
         let after = graph.cost(&values).unwrap();
-        assert!((pass.before - cost).abs() <= 1e-9 * cost, "{} vs {cost}", pass.before);
-        assert!((pass.after - after).abs() <= 1e-9 * after, "{} vs {after}", pass.after);
+        assert!(
+            (pass.before - cost).abs() <= 1e-9 * cost,
+            "{} vs {cost}",
+            pass.before
+        );
+        assert!(
+            (pass.after - after).abs() <= 1e-9 * after,
+            "{} vs {after}",
+            pass.after
+        );
         assert!(after <= cost);
         cost = after;
     }
     let reference = points_only.report.final_cost;
-    assert!((cost - reference).abs() <= 1e-9 * reference, "{cost} vs {reference}");
+    assert!(
+        (cost - reference).abs() <= 1e-9 * reference,
+        "{cost} vs {reference}"
+    );
     for (k, v) in keys.iter().zip(&state) {
         let (Value::Point3(p), Some(Value::Point3(q))) = (v, points_only.values.value(*k)) else {
             continue;
@@ -346,6 +358,25 @@ fn inner_iterations_finish_each_point_alone() {
         // 1e-4: a point seen from nearly one direction is flat along its ray.
         assert!((p - q).norm() < 1e-4, "{k}: {p} vs {q}");
     }
+
+    // With a cap, no point moves farther than it in one pass.
+    let start: Vec<Value> = initial.iter().map(|(_, v)| *v).collect();
+    let mut capped = start.clone();
+    InnerIterations::new(
+        &graph,
+        &keys,
+        &start,
+        |i| !cameras.contains(&keys[i]),
+        Some(1e-3),
+    )
+    .run(&graph, &mut capped);
+    let mut moved = 0.0f64;
+    for (a, b) in start.iter().zip(&capped) {
+        if let (Value::Point3(p), Value::Point3(q)) = (a, b) {
+            moved = moved.max((p - q).norm());
+        }
+    }
+    assert!(moved <= 1e-3 + 1e-12 && moved > 0.9e-3, "moved {moved}");
 
     let with = |inner_iterations| {
         optimize(

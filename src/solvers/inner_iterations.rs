@@ -42,6 +42,10 @@ struct Landmark {
 
 pub struct InnerIterations {
     landmarks: Vec<Landmark>,
+    /// No landmark moves farther than this in one pass (the joint step's
+    /// `max_point_step`): a landmark whose own problem is nearly degenerate
+    /// (say, with no ground plane to hold its height) is not thrown away.
+    max_step: f64,
     /// Linearization buffers, one per (residual, columns) shape.
     buffers: Vec<((usize, usize), Whitened)>,
 }
@@ -62,6 +66,7 @@ impl InnerIterations {
         keys: &[crate::graph::Key],
         state: &State,
         is_free: impl Fn(usize) -> bool,
+        max_step: Option<f64>,
     ) -> Self {
         let index = |k: &crate::graph::Key| keys.binary_search(k).ok();
         let is_point = |i: usize| matches!(state[i], Value::Point3(_)) && is_free(i);
@@ -107,6 +112,7 @@ impl InnerIterations {
             .collect();
         InnerIterations {
             landmarks,
+            max_step: max_step.unwrap_or(f64::INFINITY),
             buffers: Vec::new(),
         }
     }
@@ -200,18 +206,29 @@ impl InnerIterations {
         let Some(start) = self.linearize(graph, state, l, Some((&mut h, &mut g))) else {
             return (0.0, 0.0);
         };
+        let Value::Point3(origin) = state[variable] else {
+            return (start, start);
+        };
         let mut cost = start;
         let mut lambda = 1e-6 * h.trace().max(1e-12) / 3.0;
         for _ in 0..STEPS {
             let Value::Point3(p) = state[variable] else {
                 break;
             };
-            let Some(step) = (h + Matrix3::identity() * lambda)
+            let Some(mut step) = (h + Matrix3::identity() * lambda)
                 .cholesky()
                 .map(|c| c.solve(&-g))
             else {
                 break;
             };
+            // Within max_step of where the pass found it (|p − origin| + |step| bounds the move).
+            let room = self.max_step - (p - origin).norm();
+            if step.norm() > room {
+                if room <= 0.0 {
+                    break;
+                }
+                step *= room / step.norm();
+            }
             // Converged already: the model promises next to nothing.
             if -0.5 * g.dot(&step) <= CONVERGED * cost {
                 break;

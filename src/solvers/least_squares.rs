@@ -169,7 +169,15 @@ pub fn optimize(
     SolveReport::add(&mut report.symbolic_seconds, t.elapsed());
 
     let mut inner = (options.inner_iterations && options.method == Method::LevenbergMarquardt)
-        .then(|| InnerIterations::new(graph, &ne.keys, &state, |i| ne.block_of[i].is_some()))
+        .then(|| {
+            InnerIterations::new(
+                graph,
+                &ne.keys,
+                &state,
+                |i| ne.block_of[i].is_some(),
+                options.max_point_step,
+            )
+        })
         .filter(|inner| !inner.is_empty());
 
     let mut cost = ne.cost;
@@ -319,10 +327,14 @@ pub fn optimize(
                 kept.cost = cost;
                 ne.linearize(graph, &candidate).map(|()| ne.cost)
             };
-            // A candidate the factors cannot evaluate finitely is a rejected step.
+            // A candidate the factors cannot evaluate (not finitely, or not at
+            // all: a stalk stepped into a camera's centre) is a rejected step;
+            // only the starting point's failures are the problem's.
             let candidate_cost = match evaluated {
                 Ok(c) if c.is_finite() => c,
-                Ok(_) | Err(SolverError::NonFinite { .. }) => f64::INFINITY,
+                Ok(_) | Err(SolverError::NonFinite { .. }) | Err(SolverError::Factor { .. }) => {
+                    f64::INFINITY
+                }
                 Err(e) => return Err(e),
             };
             SolveReport::add(&mut report.linearize_seconds, t.elapsed());
@@ -426,7 +438,98 @@ pub fn optimize(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::graph::{Factor, FactorError, FactorKind, NoiseModel};
     use nalgebra::{DMatrix, DVector};
+
+    /// r = eˣ − e (minimum at x = 1), which cannot be evaluated past x = 2,
+    /// as a stalk cannot be projected once a step puts it in a camera's centre.
+    #[derive(Debug)]
+    struct Bounded {
+        keys: [Key; 1],
+    }
+
+    impl Factor for Bounded {
+        fn keys(&self) -> &[Key] {
+            &self.keys
+        }
+        fn residual_dim(&self) -> usize {
+            1
+        }
+        fn evaluate(
+            &self,
+            values: &[&Value],
+            residual: &mut DVector<f64>,
+            jacobian: Option<&mut DMatrix<f64>>,
+        ) -> Result<(), FactorError> {
+            let Value::Scalar(x) = values[0] else {
+                return Err(FactorError::Missing(self.keys[0]));
+            };
+            if *x > 2.0 {
+                return Err(FactorError::Degenerate(format!("x = {x} is out of reach")));
+            }
+            residual[0] = x.exp() - 1f64.exp();
+            if let Some(j) = jacobian {
+                j[(0, 0)] = x.exp();
+            }
+            Ok(())
+        }
+    }
+
+    /// From x = −0.5 the first Gauss-Newton step lands at x ≈ 2.98, where the
+    /// factor fails: that try is rejected like a cost increase, λ rises, the
+    /// solve goes on to x = 1, and the result file's record of the failed try
+    /// (an infinite candidate cost, which JSON writes as null) reads back. From
+    /// x = −3 a later step (to x ≈ 2.2), linearized as soon as it is tried, fails
+    /// too, and the linearizations after it still work.
+    #[test]
+    fn a_candidate_the_factors_cannot_evaluate_is_a_rejected_step() {
+        for start in [-0.5, -3.0] {
+            rejected_and_recovered(start);
+        }
+    }
+
+    fn rejected_and_recovered(start: f64) {
+        let key = Key::new('k', 0);
+        let mut graph = FactorGraph::new();
+        graph.add(
+            Bounded { keys: [key] },
+            NoiseModel::isotropic(1, 1.0).unwrap(),
+            None,
+            FactorKind::OdometryScale,
+        );
+        let mut initial = Values::new();
+        initial.insert_value(key, Value::Scalar(start));
+        let solution = optimize(
+            &graph,
+            &initial,
+            &BTreeSet::new(),
+            &SolverOptions::default(),
+        )
+        .unwrap();
+        let report = &solution.report;
+        assert!(report.termination.is_converged(), "{report}");
+        let Some(Value::Scalar(x)) = solution.values.value(key) else {
+            panic!("no estimate")
+        };
+        assert!((x - 1.0).abs() < 1e-6, "x = {x}");
+        let failed = &report.trials[0];
+        assert!(!failed.accepted && failed.candidate_cost == f64::INFINITY);
+        if start < -1.0 {
+            let later = report
+                .trials
+                .iter()
+                .skip(1)
+                .filter(|t| t.candidate_cost.is_infinite());
+            assert!(
+                later.count() > 0,
+                "{}",
+                crate::solvers::trial_table(&report.trials)
+            );
+        }
+        let text = serde_json::to_string(&report.trials).unwrap();
+        let back: Vec<crate::solvers::StepTrial> = serde_json::from_str(&text).unwrap();
+        assert_eq!(&back, &report.trials);
+    }
 
     /// The bound behind skipped trials, on random SPD systems with an identity and
     /// a Marquardt-like damping matrix: ‖δ(λ') − δ(λ)‖_D ≤ (λ' − λ)·‖(H + λD)⁻¹·D·δ(λ)‖_D,

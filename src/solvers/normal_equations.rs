@@ -455,10 +455,16 @@ impl NormalEquations {
                 std::mem::take(&mut self.scratch_h),
                 std::mem::take(&mut self.scratch_g),
             );
+            // The scratch goes back before any error is returned: a rejected
+            // candidate is followed by another linearization.
+            let mut failure = None;
             for (i, entry) in graph.entries().iter().enumerate() {
                 let layout = self.layouts.get(i);
                 let w = &mut self.workspaces[self.workspace_of[i]].whitened;
-                linearize_factor(i, entry, layout, state, w)?;
+                if let Err(e) = linearize_factor(i, entry, layout, state, w) {
+                    failure = Some(e);
+                    break;
+                }
                 let n = w.jacobian.ncols();
                 normal_blocks(&w.jacobian, &w.residual, &mut h[..n * n], &mut g[..n]);
                 cost += w.cost;
@@ -474,6 +480,9 @@ impl NormalEquations {
             }
             self.scratch_h = h;
             self.scratch_g = g;
+            if let Some(e) = failure {
+                return Err(e);
+            }
         }
         self.cost = cost;
         Ok(())

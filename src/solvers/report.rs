@@ -82,9 +82,19 @@ pub struct StepTrial {
     /// Cost at the current estimate and at the candidate (infinite if it could
     /// not be evaluated).
     pub cost: f64,
+    /// JSON has no infinity: written as null, read back as +∞.
+    #[serde(
+        serialize_with = "finite_or_null",
+        deserialize_with = "null_as_infinity"
+    )]
     pub candidate_cost: f64,
-    /// Decrease the linear model predicts, and the gain ratio actual / predicted.
+    /// Decrease the linear model predicts, and the gain ratio actual / predicted
+    /// (−∞, written as null, for a candidate that could not be evaluated).
     pub predicted_decrease: f64,
+    #[serde(
+        serialize_with = "finite_or_null",
+        deserialize_with = "null_as_minus_infinity"
+    )]
     pub gain_ratio: f64,
     /// ‖δ‖ over all unknowns, and the cosine between δ and the last accepted step
     /// (0 before the first): near −1, consecutive steps undo each other.
@@ -96,6 +106,22 @@ pub struct StepTrial {
     pub accepted: bool,
     /// Since the solve started (s).
     pub seconds: f64,
+}
+
+fn finite_or_null<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    if v.is_finite() {
+        s.serialize_f64(*v)
+    } else {
+        s.serialize_none()
+    }
+}
+
+fn null_as_infinity<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+}
+
+fn null_as_minus_infinity<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NEG_INFINITY))
 }
 
 /// Tried steps as a table, one line per try (for `--trace`).
