@@ -23,6 +23,11 @@ impl Unit3 {
         }
     }
 
+    /// +z, the world's up.
+    pub fn z() -> Self {
+        Unit3 { p: Vector3::z() }
+    }
+
     pub fn vector(&self) -> &Vector3<f64> {
         &self.p
     }

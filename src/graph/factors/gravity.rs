@@ -26,11 +26,6 @@ impl GravityFactor {
     }
 }
 
-/// The world's up and its tangent basis, which the residual is expressed in.
-fn world_up() -> Unit3 {
-    Unit3::new(Vector3::z()).expect("ẑ is a direction")
-}
-
 impl Factor for GravityFactor {
     fn keys(&self) -> &[Key] {
         &self.keys
@@ -45,7 +40,8 @@ impl Factor for GravityFactor {
         jacobian: Option<&mut DMatrix<f64>>,
     ) -> Result<(), FactorError> {
         let x: &SE3 = variable(values, &self.keys, 0)?;
-        let basis = world_up().basis().transpose();
+        // The residual is expressed in the tangent basis of the world's up.
+        let basis = Unit3::z().basis().transpose();
         let (up_in_world, d_up_d_theta) = direction_to_world(x, &self.up);
         residual.copy_from(&(basis * up_in_world));
         if let Some(j) = jacobian {
