@@ -3,12 +3,13 @@
 //!
 //! A rover creeping along a row at 0.3 m/s accelerates by about 0.01 m/s², a
 //! thousandth of g, so the specific force averaged over a short window around a
-//! keyframe points up to within the accelerometer's noise: the attitude half of
-//! an AHRS (Groves, "Principles of GNSS, Inertial, and Multisensor Integrated
-//! Navigation Systems", 2nd ed., §5.6.2 "leveling"). Each window's 1-σ comes from
-//! the larger of the samples' own scatter across gravity (vibration shows there)
-//! and the sensor's white noise, over the count of samples, with the bias added:
-//! the bias does not average out, and it tilts every window the same way.
+//! keyframe points up to within the accelerometer's noise: levelling, as an
+//! inertial system initializes its attitude (Groves, "Principles of GNSS,
+//! Inertial, and Multisensor Integrated Navigation Systems", 2nd ed., 2013, §5.6).
+//! Each window's 1-σ is the sensor's white noise over the count of samples, or
+//! the samples' own scatter across gravity where that is clearly larger
+//! (vibration shows there), with the bias added: the bias does not average out,
+//! and it tilts every window alike.
 
 use nalgebra::Vector3;
 
