@@ -71,6 +71,17 @@ impl FactorEntry {
         ))
     }
 
+    /// This factor's share of the cost, ρ(‖R·r‖), with `residual` as scratch.
+    pub fn cost_into(
+        &self,
+        vals: &[&Value],
+        residual: &mut DVector<f64>,
+    ) -> Result<f64, FactorError> {
+        self.factor.evaluate(vals, residual, None)?;
+        self.noise.whiten_in_place(residual);
+        Ok(robust::loss(self.kernel.as_ref(), residual.norm()))
+    }
+
     /// Whitened and robust-weighted residual and Jacobian, into reusable buffers.
     pub fn linearize_into(&self, vals: &[&Value], out: &mut Whitened) -> Result<(), FactorError> {
         self.factor

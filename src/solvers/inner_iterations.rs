@@ -18,7 +18,7 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
-use super::normal_equations::State;
+use super::normal_equations::{with_variables, State};
 use crate::graph::{FactorGraph, Value, Whitened};
 
 /// Gauss-Newton steps per landmark and pass.
@@ -155,25 +155,26 @@ impl InnerIterations {
         }
         for lf in &self.landmarks[l].factors {
             let entry = &entries[lf.factor];
-            let vals: Vec<&Value> = lf.variables.iter().map(|&i| &state[i]).collect();
             let shape = (
                 entry.factor.residual_dim(),
-                vals.iter().map(|v| v.dim()).sum::<usize>(),
+                lf.variables.iter().map(|&i| state[i].dim()).sum::<usize>(),
             );
-            let Some((h, g)) = system.as_mut() else {
-                // The cost alone: no Jacobian.
-                let out = buffer(buffers, shape);
-                entry.factor.evaluate(&vals, &mut out.residual, None).ok()?;
-                entry.noise.whiten_in_place(&mut out.residual);
-                cost += crate::graph::robust::loss(entry.kernel.as_ref(), out.residual.norm());
-                continue;
-            };
             let out = buffer(buffers, shape);
-            entry.linearize_into(&vals, out).ok()?;
-            cost += out.cost;
-            let j = out.jacobian.columns(lf.column, 3);
-            **h += j.transpose() * j;
-            **g += j.transpose() * &out.residual;
+            with_variables(state, &lf.variables, |vals| match system.as_mut() {
+                // The cost alone: no Jacobian.
+                None => {
+                    cost += entry.cost_into(vals, &mut out.residual).ok()?;
+                    Some(())
+                }
+                Some((h, g)) => {
+                    entry.linearize_into(vals, out).ok()?;
+                    cost += out.cost;
+                    let j = out.jacobian.columns(lf.column, 3);
+                    **h += j.transpose() * j;
+                    **g += j.transpose() * &out.residual;
+                    Some(())
+                }
+            })?;
         }
         cost.is_finite().then_some(cost)
     }

@@ -116,7 +116,11 @@ pub struct NormalEquations {
 }
 
 /// Calls `f` with the factor's variables, from a stack buffer when they are few.
-fn with_variables<R>(state: &[Value], variables: &[usize], f: impl FnOnce(&[&Value]) -> R) -> R {
+pub(crate) fn with_variables<R>(
+    state: &[Value],
+    variables: &[usize],
+    f: impl FnOnce(&[&Value]) -> R,
+) -> R {
     const STACK: usize = 8;
     if variables.len() <= STACK && !variables.is_empty() {
         let mut buf: [&Value; STACK] = [&state[variables[0]]; STACK];
@@ -404,18 +408,13 @@ impl NormalEquations {
     pub fn cost(&mut self, graph: &FactorGraph, state: &[Value]) -> Result<f64, SolverError> {
         self.sum_over_factors(graph, |i, entry, layout, ws| {
             with_variables(state, layout.variables, |vals| {
-                entry.factor.evaluate(vals, &mut ws.residual, None)
+                entry.cost_into(vals, &mut ws.residual)
             })
             .map_err(|source| SolverError::Factor {
                 index: i,
                 kind: entry.kind,
                 source,
-            })?;
-            entry.noise.whiten_in_place(&mut ws.residual);
-            Ok(crate::graph::robust::loss(
-                entry.kernel.as_ref(),
-                ws.residual.norm(),
-            ))
+            })
         })
     }
 
