@@ -477,14 +477,16 @@ pub fn build_graph(
         );
     }
 
-    for o in m.gravity.iter().filter(|_| options.gravity) {
-        file.add(
-            FactorKind::Gravity,
-            &[x(o.keyframe)],
-            Measurement::Gravity { up: o.up.into() },
-            vec![o.sigma; 2],
-            None,
-        );
+    if options.gravity {
+        for o in &m.gravity {
+            file.add(
+                FactorKind::Gravity,
+                &[x(o.keyframe)],
+                Measurement::Gravity { up: o.up.into() },
+                vec![o.sigma; 2],
+                None,
+            );
+        }
     }
 
     // Tracks → stalks, numbered in order of first appearance.

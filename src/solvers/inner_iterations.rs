@@ -178,28 +178,7 @@ impl InnerIterations {
         }
         cost.is_finite().then_some(cost)
     }
-}
 
-/// The linearization buffer for a (residual, columns) shape.
-fn buffer(buffers: &mut Vec<((usize, usize), Whitened)>, shape: (usize, usize)) -> &mut Whitened {
-    let slot = match buffers.iter().position(|(s, _)| *s == shape) {
-        Some(i) => i,
-        None => {
-            buffers.push((
-                shape,
-                Whitened {
-                    residual: DVector::zeros(shape.0),
-                    jacobian: DMatrix::zeros(shape.0, shape.1),
-                    cost: 0.0,
-                },
-            ));
-            buffers.len() - 1
-        }
-    };
-    &mut buffers[slot].1
-}
-
-impl InnerIterations {
     /// A few damped Gauss-Newton steps on landmark `l`: (cost before, after).
     fn minimize(&mut self, graph: &FactorGraph, state: &mut State, l: usize) -> (f64, f64) {
         let variable = self.landmarks[l].variable;
@@ -256,4 +235,23 @@ impl InnerIterations {
         }
         (start, cost)
     }
+}
+
+/// The linearization buffer for a (residual, columns) shape.
+fn buffer(buffers: &mut Vec<((usize, usize), Whitened)>, shape: (usize, usize)) -> &mut Whitened {
+    let slot = match buffers.iter().position(|(s, _)| *s == shape) {
+        Some(i) => i,
+        None => {
+            buffers.push((
+                shape,
+                Whitened {
+                    residual: DVector::zeros(shape.0),
+                    jacobian: DMatrix::zeros(shape.0, shape.1),
+                    cost: 0.0,
+                },
+            ));
+            buffers.len() - 1
+        }
+    };
+    &mut buffers[slot].1
 }
