@@ -54,6 +54,10 @@ pub struct OptimizeArgs {
     /// (Ceres' inner iterations); `false` takes the joint step alone.
     #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
     inner_iterations: bool,
+    /// Shorten an LM step that undoes the last one to where Aitken's Δ²
+    /// extrapolation puts the minimum along it; `false` takes it whole.
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
+    aitken_reversals: bool,
     /// Also compute marginal covariances (joint): every stalk's 3×3 in the
     /// result, poses and planes in `covariances`.
     #[arg(long)]
@@ -220,6 +224,7 @@ fn solve_one(
         relative_tolerance: args.relative_tolerance,
         carry_points: matches!(args.stalk_retraction, StalkRetractionArg::Carried),
         inner_iterations: args.inner_iterations,
+        aitken_reversals: args.aitken_reversals,
         damping: match args.damping {
             DampingArg::Levenberg => Damping::Levenberg,
             DampingArg::Marquardt => Damping::Marquardt,

@@ -58,6 +58,10 @@ pub struct SolverArgs {
     /// (Ceres' inner iterations).
     #[arg(long)]
     pub inner_iterations: bool,
+    /// Shorten an LM step that undoes the last one to where Aitken's Δ²
+    /// extrapolation puts the minimum along it.
+    #[arg(long)]
+    pub aitken_reversals: bool,
     /// Print every tried step to stderr (λ, cost change against the model's
     /// prediction, gain ratio, step length and direction, the variable that moved
     /// most).
@@ -92,6 +96,7 @@ impl SolverArgs {
             relative_tolerance: self.relative_tolerance,
             threads: self.threads,
             inner_iterations: self.inner_iterations,
+            aitken_reversals: self.aitken_reversals,
             linear_solver: match linear {
                 LinearArg::Cholesky => LinearSolverKind::Cholesky,
                 LinearArg::Schur => LinearSolverKind::Schur,

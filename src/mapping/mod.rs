@@ -319,6 +319,8 @@ pub fn joint_solver_options() -> SolverOptions {
         carry_points: true,
         // README, "Field scale": each step ends with every stalk re-minimized alone.
         inner_iterations: true,
+        // README, "Field scale": a step that undoes the last is shortened.
+        aitken_reversals: true,
         ..SolverOptions::default()
     }
 }

@@ -11,6 +11,14 @@
 //! landmarks' factors. The decrease they bring is added to the joint model's
 //! predicted decrease, so the gain ratio still compares like with like.
 //!
+//! A landmark whose step lowers its cost by more than the model promised (gain
+//! ratio > 1: the model curves more than the cost, as it does for a landmark
+//! whose boxes sit past a redescending kernel's knee) has its minimum beyond the
+//! step, so the step is doubled while the cost keeps falling: the bracketing
+//! phase of a line search (Nocedal & Wright, "Numerical Optimization", 2nd ed.,
+//! §3.5). Without it such a landmark creeps by a fraction of a millimetre per
+//! step, over many joint iterations (README, "Field scale").
+//!
 //! Ceres also stops running them once a pass lowers the cost by less than 1e-3
 //! of it. Not here: on a field row the irreducible cost is 10⁵ and the passes
 //! that matter, which end a long row's tail of slow stalk moves, lower it by
@@ -26,6 +34,9 @@ const STEPS: usize = 4;
 
 /// A landmark whose cost would fall by less than this fraction is left alone.
 const CONVERGED: f64 = 1e-9;
+
+/// A step that beat its model is doubled at most this many times (×256).
+const MAX_DOUBLINGS: usize = 8;
 
 /// One factor of a landmark: its index, its variables' state indices, and the
 /// column of the landmark in its Jacobian.
@@ -210,12 +221,16 @@ impl InnerIterations {
                 step *= room / step.norm();
             }
             // Converged already: the model promises next to nothing.
-            if -0.5 * g.dot(&step) <= CONVERGED * cost {
+            let predicted = -0.5 * g.dot(&step);
+            if predicted <= CONVERGED * cost {
                 break;
             }
             state[variable] = Value::Point3(p + step);
             match self.linearize(graph, state, l, None) {
-                Some(c) if c < cost => {
+                Some(mut c) if c < cost => {
+                    if cost - c > predicted {
+                        c = self.extend(graph, state, l, (p, step, c), origin);
+                    }
                     let converged = cost - c <= CONVERGED * cost;
                     cost = c;
                     lambda = (lambda / 10.0).max(1e-12);
@@ -234,6 +249,37 @@ impl InnerIterations {
             }
         }
         (start, cost)
+    }
+
+    /// Landmark `l` stands at p + step with cost `c`: doubles the step while
+    /// the cost falls and the landmark stays within `max_step` of `origin`,
+    /// and leaves it at the best point tried. Returns that point's cost.
+    fn extend(
+        &mut self,
+        graph: &FactorGraph,
+        state: &mut State,
+        l: usize,
+        (p, step, mut c): (Vector3<f64>, Vector3<f64>, f64),
+        origin: Vector3<f64>,
+    ) -> f64 {
+        let variable = self.landmarks[l].variable;
+        let mut scale = 1.0;
+        for _ in 0..MAX_DOUBLINGS {
+            let longer = p + step * (2.0 * scale);
+            if (longer - origin).norm() > self.max_step {
+                break;
+            }
+            state[variable] = Value::Point3(longer);
+            match self.linearize(graph, state, l, None) {
+                Some(next) if next < c => {
+                    c = next;
+                    scale *= 2.0;
+                }
+                _ => break,
+            }
+        }
+        state[variable] = Value::Point3(p + step * scale);
+        c
     }
 }
 
@@ -254,4 +300,75 @@ fn buffer(buffers: &mut Vec<((usize, usize), Whitened)>, shape: (usize, usize)) 
         }
     };
     &mut buffers[slot].1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graph::{Factor, FactorError, FactorKind, Key, NoiseModel, RobustKernel};
+
+    /// r = p − target.
+    #[derive(Debug)]
+    struct PointAt {
+        keys: [Key; 1],
+        target: Vector3<f64>,
+    }
+
+    impl Factor for PointAt {
+        fn keys(&self) -> &[Key] {
+            &self.keys
+        }
+        fn residual_dim(&self) -> usize {
+            3
+        }
+        fn evaluate(
+            &self,
+            values: &[&Value],
+            residual: &mut DVector<f64>,
+            jacobian: Option<&mut DMatrix<f64>>,
+        ) -> Result<(), FactorError> {
+            let Value::Point3(p) = values[0] else {
+                return Err(FactorError::Missing(self.keys[0]));
+            };
+            residual.copy_from(&(p - self.target));
+            if let Some(j) = jacobian {
+                j.fill_with_identity();
+            }
+            Ok(())
+        }
+    }
+
+    /// A point between two Cauchy-weighted targets at x = ±0.95 (unit scale),
+    /// each near the kernel's knee: the cost is nearly flat about its minimum at
+    /// x = 0 (curvature 0.05 of the reweighted model's), so plain reweighted
+    /// Gauss-Newton steps from x = 0.6 shrink by 10 % each and four of them
+    /// leave it at x ≈ 0.3. Doubling the steps that beat their model ends one
+    /// pass within 1e-3 of the minimum.
+    #[test]
+    fn a_landmark_on_a_flat_kernel_is_finished_in_one_pass() {
+        let key = Key::new('s', 0);
+        let mut graph = FactorGraph::new();
+        for x in [-0.95, 0.95] {
+            graph.add(
+                PointAt {
+                    keys: [key],
+                    target: Vector3::new(x, 0.0, 0.0),
+                },
+                NoiseModel::isotropic(3, 1.0).unwrap(),
+                Some(RobustKernel::Cauchy(1.0)),
+                FactorKind::StalkDetection,
+            );
+        }
+        let mut state = vec![Value::Point3(Vector3::new(0.6, 0.0, 0.0))];
+        let mut inner = InnerIterations::new(&graph, &[key], &state, |_| true, None);
+        assert_eq!(inner.len(), 1);
+        let pass = inner.run(&graph, &mut state);
+        let Value::Point3(p) = state[0] else {
+            panic!("not a point")
+        };
+        assert!(p.norm() < 1e-3, "ended at {p}");
+        let minimum = 0.95f64.mul_add(0.95, 1.0).ln();
+        assert!(pass.after - minimum < 1e-6, "{} vs {minimum}", pass.after);
+        assert!(pass.before > pass.after);
+    }
 }

@@ -121,6 +121,50 @@ fn longest_block(ne: &NormalEquations, delta: &[f64]) -> (String, f64) {
     (key, length)
 }
 
+/// The fraction of `delta` that moves no point (a landmark block) farther than
+/// `limit`; 1 without a limit.
+fn point_step_limit(
+    limit: Option<f64>,
+    ne: &NormalEquations,
+    landmark: &[bool],
+    delta: &[f64],
+) -> f64 {
+    let Some(limit) = limit else { return 1.0 };
+    let (offsets, dims) = (ne.pattern.offsets(), ne.pattern.dims());
+    let longest = landmark
+        .iter()
+        .enumerate()
+        .filter(|(_, is_point)| **is_point)
+        .map(|(b, _)| norm(&delta[offsets[b]..offsets[b] + dims[b]]))
+        .fold(0.0f64, f64::max);
+    if longest > limit {
+        limit / longest
+    } else {
+        1.0
+    }
+}
+
+/// A step is taken to undo the previous one when their cosine is below this.
+const REVERSAL: f64 = -0.9;
+
+/// The fraction of `delta` at which the minimum along it lies when it undoes
+/// `previous` (the last accepted step); 1 otherwise.
+///
+/// Steps that reverse each other, each a fraction q of the last, come from an
+/// iteration that overshoots the minimum along that line by the same factor
+/// every time (the model curves less than the cost: a long row's sideways
+/// bend, README "Field scale"). Aitken's Δ² process (Aitken 1926; Householder,
+/// "Principles of Numerical Analysis", 1953, §3.4) extrapolates such a
+/// sequence to its limit, which lies 1/(1 + q) of the way along the new step.
+fn aitken_length(delta: &[f64], previous: &[f64]) -> f64 {
+    if cosine(delta, previous) >= REVERSAL {
+        return 1.0;
+    }
+    let back: f64 = -delta.iter().zip(previous).map(|(d, p)| d * p).sum::<f64>();
+    let q = back / previous.iter().map(|p| p * p).sum::<f64>();
+    1.0 / (1.0 + q)
+}
+
 /// Minimises the graph's cost from `initial`, holding the keys in `fixed` constant.
 pub fn optimize(
     graph: &FactorGraph,
@@ -279,31 +323,22 @@ pub fn optimize(
                     .zip(&scaling)
                     .map(|((d, g), s)| d * (damping * s * d - g))
                     .sum::<f64>();
-            // Optionally no point moves farther than `max_point_step` in one step:
-            // the whole step is shortened by α, and the model's decrease with it,
-            // m(0) − m(αδ) = −α·gᵀδ·(1 − α/2) + ½α²·λ·δᵀDδ (H·δ = −g − λ·D·δ).
-            if let Some(limit) = options.max_point_step {
-                let (offsets, dims) = (ne.pattern.offsets(), ne.pattern.dims());
-                let longest = landmark
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, is_point)| **is_point)
-                    .map(|(b, _)| {
-                        delta[offsets[b]..offsets[b] + dims[b]]
-                            .iter()
-                            .map(|v| v * v)
-                            .sum::<f64>()
-                            .sqrt()
-                    })
-                    .fold(0.0f64, f64::max);
-                if longest > limit {
-                    let alpha = limit / longest;
-                    let g_d: f64 = delta.iter().zip(&ne.gradient).map(|(d, g)| d * g).sum();
-                    let d_d: f64 = delta.iter().zip(&scaling).map(|(d, s)| d * s * d).sum();
-                    predicted =
-                        -alpha * g_d * (1.0 - alpha / 2.0) + 0.5 * alpha * alpha * damping * d_d;
-                    delta.iter_mut().for_each(|d| *d *= alpha);
-                }
+            // The step may be shortened to αδ, and the model's decrease with it,
+            // m(0) − m(αδ) = −α·gᵀδ·(1 − α/2) + ½α²·λ·δᵀDδ (H·δ = −g − λ·D·δ):
+            // so that no point moves farther than `max_point_step`, and to where
+            // Aitken's Δ² puts the minimum along a step that undoes the last one.
+            let alpha = point_step_limit(options.max_point_step, &ne, &landmark, &delta)
+                .min(if options.aitken_reversals {
+                    aitken_length(&delta, &previous_step)
+                } else {
+                    1.0
+                });
+            if alpha < 1.0 {
+                let g_d: f64 = delta.iter().zip(&ne.gradient).map(|(d, g)| d * g).sum();
+                let d_d: f64 = delta.iter().zip(&scaling).map(|(d, s)| d * s * d).sum();
+                predicted =
+                    -alpha * g_d * (1.0 - alpha / 2.0) + 0.5 * alpha * alpha * damping * d_d;
+                delta.iter_mut().for_each(|d| *d *= alpha);
             }
 
             // Linearize at the candidate straight away: most steps are taken, and a
@@ -355,6 +390,7 @@ pub fn optimize(
                 gain_ratio: actual / predicted,
                 step_norm: norm(&delta),
                 step_cosine: cosine(&delta, &previous_step),
+                step_fraction: alpha,
                 largest_key,
                 largest_step,
                 accepted: taken,
@@ -529,6 +565,87 @@ mod tests {
         let text = serde_json::to_string(&report.trials).unwrap();
         let back: Vec<crate::solvers::StepTrial> = serde_json::from_str(&text).unwrap();
         assert_eq!(&back, &report.trials);
+    }
+
+    /// r = (x + 1, a·x² + x − 1): a problem whose residual stays at the minimum
+    /// x = 0 (Dennis & Schnabel, "Numerical Methods for Unconstrained
+    /// Optimization and Nonlinear Equations", 1983, §10.2). With a = −0.5 the
+    /// cost curves 1.5× as much as the Gauss-Newton model, so each step lands
+    /// past the minimum by half the distance: the steps reverse and shrink by
+    /// half, linear convergence. Aitken's shortening takes every reversing step
+    /// to the minimum along it, and the solve needs at most half the iterations.
+    #[test]
+    fn aitken_shortening_ends_steps_that_overshoot_each_other() {
+        #[derive(Debug)]
+        struct Overshooting {
+            keys: [Key; 1],
+        }
+        impl Factor for Overshooting {
+            fn keys(&self) -> &[Key] {
+                &self.keys
+            }
+            fn residual_dim(&self) -> usize {
+                2
+            }
+            fn evaluate(
+                &self,
+                values: &[&Value],
+                residual: &mut DVector<f64>,
+                jacobian: Option<&mut DMatrix<f64>>,
+            ) -> Result<(), FactorError> {
+                let Value::Scalar(x) = *values[0] else {
+                    return Err(FactorError::Missing(self.keys[0]));
+                };
+                residual[0] = x + 1.0;
+                residual[1] = -0.5 * x * x + x - 1.0;
+                if let Some(j) = jacobian {
+                    j[(0, 0)] = 1.0;
+                    j[(1, 0)] = 1.0 - x;
+                }
+                Ok(())
+            }
+        }
+        let key = Key::new('k', 0);
+        let mut graph = FactorGraph::new();
+        graph.add(
+            Overshooting { keys: [key] },
+            NoiseModel::isotropic(2, 1.0).unwrap(),
+            None,
+            FactorKind::OdometryScale,
+        );
+        let mut initial = Values::new();
+        initial.insert_value(key, Value::Scalar(-0.3));
+        let solve = |aitken_reversals| {
+            optimize(
+                &graph,
+                &initial,
+                &BTreeSet::new(),
+                &SolverOptions {
+                    aitken_reversals,
+                    relative_tolerance: 1e-14,
+                    absolute_tolerance: 0.0,
+                    ..SolverOptions::default()
+                },
+            )
+            .unwrap()
+        };
+        let (plain, aitken) = (solve(false), solve(true));
+        for solution in [&plain, &aitken] {
+            let report = &solution.report;
+            assert!(report.termination.is_converged(), "{report}");
+            let Some(Value::Scalar(x)) = solution.values.value(key) else {
+                panic!("no estimate")
+            };
+            assert!(x.abs() < 1e-6, "x = {x}");
+        }
+        let shortened = aitken.report.trials.iter().filter(|t| t.step_fraction < 1.0);
+        assert!(shortened.count() > 0);
+        assert!(
+            2 * aitken.report.iterations <= plain.report.iterations,
+            "{} against {} iterations",
+            aitken.report.iterations,
+            plain.report.iterations
+        );
     }
 
     /// The bound behind skipped trials, on random SPD systems with an identity and

@@ -94,6 +94,9 @@ pub struct SolverOptions {
     /// LM: after each step, re-minimize every landmark alone
     /// ([`super::inner_iterations`], Ceres' inner iterations).
     pub inner_iterations: bool,
+    /// LM: a step that undoes the last one (cosine < −0.9) is shortened to where
+    /// Aitken's Δ² extrapolation puts the minimum along it.
+    pub aitken_reversals: bool,
 }
 
 impl Default for SolverOptions {
@@ -113,6 +116,7 @@ impl Default for SolverOptions {
             max_point_step: None,
             carry_points: false,
             inner_iterations: false,
+            aitken_reversals: false,
         }
     }
 }

@@ -100,12 +100,20 @@ pub struct StepTrial {
     /// (0 before the first): near −1, consecutive steps undo each other.
     pub step_norm: f64,
     pub step_cosine: f64,
+    /// The fraction of the solved step that was tried: below 1 when it was
+    /// shortened (a point moving too far, or an Aitken reversal).
+    #[serde(default = "whole_step")]
+    pub step_fraction: f64,
     /// The variable with the longest step block, and that length.
     pub largest_key: String,
     pub largest_step: f64,
     pub accepted: bool,
     /// Since the solve started (s).
     pub seconds: f64,
+}
+
+fn whole_step() -> f64 {
+    1.0
 }
 
 fn finite_or_null<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
@@ -127,7 +135,7 @@ fn null_as_minus_infinity<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64,
 /// Tried steps as a table, one line per try (for `--trace`).
 pub fn trial_table(trials: &[StepTrial]) -> String {
     let mut out = format!(
-        "{:>4} {:>10} {:>15} {:>16} {:>15} {:>7} {:>7} {:>9}  {:<10} {:>9} {:>6}\n",
+        "{:>4} {:>10} {:>15} {:>16} {:>15} {:>7} {:>7} {:>6} {:>9}  {:<10} {:>9} {:>6}\n",
         "iter",
         "lambda",
         "cost",
@@ -135,6 +143,7 @@ pub fn trial_table(trials: &[StepTrial]) -> String {
         "predicted",
         "gain",
         "|step|",
+        "taken",
         "cos prev",
         "largest",
         "its step",
@@ -142,7 +151,7 @@ pub fn trial_table(trials: &[StepTrial]) -> String {
     );
     for t in trials {
         let line = format!(
-            "{:>4} {:>10.2e} {:>15.6e} {:>16.6e} {:>15.6e} {:>7.3} {:>7.2e} {:>9.3}  {:<10} {:>9.2e} {:>6.3} {}\n",
+            "{:>4} {:>10.2e} {:>15.6e} {:>16.6e} {:>15.6e} {:>7.3} {:>7.2e} {:>6.3} {:>9.3}  {:<10} {:>9.2e} {:>6.3} {}\n",
             t.iteration,
             t.lambda,
             t.cost,
@@ -150,6 +159,7 @@ pub fn trial_table(trials: &[StepTrial]) -> String {
             t.predicted_decrease,
             t.gain_ratio,
             t.step_norm,
+            t.step_fraction,
             t.step_cosine,
             t.largest_key,
             t.largest_step,
