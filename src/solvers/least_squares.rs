@@ -148,21 +148,25 @@ fn point_step_limit(
 const REVERSAL: f64 = -0.9;
 
 /// The fraction of `delta` at which the minimum along it lies when it undoes
-/// `previous` (the last accepted step); 1 otherwise.
+/// `previous`, the last accepted step, which was the fraction `taken` of its
+/// own solved step; 1 otherwise.
 ///
-/// Steps that reverse each other, each a fraction q of the last, come from an
-/// iteration that overshoots the minimum along that line by the same factor
-/// every time (the model curves less than the cost: a long row's sideways
-/// bend, README "Field scale"). Aitken's Δ² process (Aitken 1926; Householder,
-/// "Principles of Numerical Analysis", 1953, §3.4) extrapolates such a
-/// sequence to its limit, which lies 1/(1 + q) of the way along the new step.
-fn aitken_length(delta: &[f64], previous: &[f64]) -> f64 {
+/// Steps that reverse each other come from an iteration that overshoots the
+/// minimum along that line by the same factor κ every time (the model curves
+/// less than the cost: a long row's sideways bend, README "Field scale"). With
+/// e the error along the line, the solved step is −κ·e; after the fraction t
+/// of it is taken the next is −κ·(1 − t·κ)·e, undoing q = (t·κ − 1)/t of the
+/// step taken. So κ = q + 1/t, and the minimum lies 1/κ = t/(1 + t·q) of the
+/// way along the new step: Aitken's Δ² extrapolation of the sequence to its
+/// limit (Aitken 1926; Householder, "Principles of Numerical Analysis", 1953,
+/// §3.4), 1/(1 + q) when the last step was taken whole.
+fn aitken_length(delta: &[f64], previous: &[f64], taken: f64) -> f64 {
     if cosine(delta, previous) >= REVERSAL {
         return 1.0;
     }
     let back: f64 = -delta.iter().zip(previous).map(|(d, p)| d * p).sum::<f64>();
     let q = back / previous.iter().map(|p| p * p).sum::<f64>();
-    1.0 / (1.0 + q)
+    (taken / (1.0 + taken * q)).min(1.0)
 }
 
 /// Minimises the graph's cost from `initial`, holding the keys in `fixed` constant.
@@ -239,6 +243,8 @@ pub fn optimize(
     let mut nu = 2.0;
     // The last accepted step, for the trials' cosines.
     let mut previous_step: Vec<f64> = Vec::new();
+    // The fraction of its solved step that the last accepted step was.
+    let mut previous_fraction = 1.0;
     let mut kept = Kept {
         hessian: vec![0.0; ne.hessian.len()],
         gradient: vec![0.0; n],
@@ -329,7 +335,7 @@ pub fn optimize(
             // Aitken's Δ² puts the minimum along a step that undoes the last one.
             let alpha = point_step_limit(options.max_point_step, &ne, &landmark, &delta)
                 .min(if options.aitken_reversals {
-                    aitken_length(&delta, &previous_step)
+                    aitken_length(&delta, &previous_step, previous_fraction)
                 } else {
                     1.0
                 });
@@ -398,6 +404,7 @@ pub fn optimize(
             });
             if taken {
                 previous_step.clone_from(&delta);
+                previous_fraction = alpha;
                 if options.method == Method::LevenbergMarquardt {
                     lower(
                         &mut lambda,
