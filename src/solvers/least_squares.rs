@@ -333,12 +333,13 @@ pub fn optimize(
             // m(0) − m(αδ) = −α·gᵀδ·(1 − α/2) + ½α²·λ·δᵀDδ (H·δ = −g − λ·D·δ):
             // so that no point moves farther than `max_point_step`, and to where
             // Aitken's Δ² puts the minimum along a step that undoes the last one.
-            let alpha = point_step_limit(options.max_point_step, &ne, &landmark, &delta)
-                .min(if options.aitken_reversals {
-                    aitken_length(&delta, &previous_step, previous_fraction)
-                } else {
-                    1.0
-                });
+            let reversal = if options.aitken_reversals {
+                aitken_length(&delta, &previous_step, previous_fraction)
+            } else {
+                1.0
+            };
+            let alpha =
+                point_step_limit(options.max_point_step, &ne, &landmark, &delta).min(reversal);
             if alpha < 1.0 {
                 let g_d: f64 = delta.iter().zip(&ne.gradient).map(|(d, g)| d * g).sum();
                 let d_d: f64 = delta.iter().zip(&scaling).map(|(d, s)| d * s * d).sum();
@@ -645,7 +646,11 @@ mod tests {
             };
             assert!(x.abs() < 1e-6, "x = {x}");
         }
-        let shortened = aitken.report.trials.iter().filter(|t| t.step_fraction < 1.0);
+        let shortened = aitken
+            .report
+            .trials
+            .iter()
+            .filter(|t| t.step_fraction < 1.0);
         assert!(shortened.count() > 0);
         assert!(
             2 * aitken.report.iterations <= plain.report.iterations,
