@@ -485,19 +485,20 @@ mod tests {
     use crate::graph::{Factor, FactorError, FactorKind, NoiseModel};
     use nalgebra::{DMatrix, DVector};
 
-    /// r = eˣ − e (minimum at x = 1), which cannot be evaluated past x = 2,
-    /// as a stalk cannot be projected once a step puts it in a camera's centre.
+    /// Residuals of one scalar x, with their derivatives: `model(x)` gives
+    /// (r, dr/dx), or None where the residual cannot be evaluated.
     #[derive(Debug)]
-    struct Bounded {
+    struct ScalarResiduals<const M: usize> {
         keys: [Key; 1],
+        model: fn(f64) -> Option<([f64; M], [f64; M])>,
     }
 
-    impl Factor for Bounded {
+    impl<const M: usize> Factor for ScalarResiduals<M> {
         fn keys(&self) -> &[Key] {
             &self.keys
         }
         fn residual_dim(&self) -> usize {
-            1
+            M
         }
         fn evaluate(
             &self,
@@ -505,18 +506,41 @@ mod tests {
             residual: &mut DVector<f64>,
             jacobian: Option<&mut DMatrix<f64>>,
         ) -> Result<(), FactorError> {
-            let Value::Scalar(x) = values[0] else {
+            let Value::Scalar(x) = *values[0] else {
                 return Err(FactorError::Missing(self.keys[0]));
             };
-            if *x > 2.0 {
-                return Err(FactorError::Degenerate(format!("x = {x} is out of reach")));
-            }
-            residual[0] = x.exp() - 1f64.exp();
+            let (r, d) = (self.model)(x)
+                .ok_or_else(|| FactorError::Degenerate(format!("x = {x} is out of reach")))?;
+            residual.copy_from_slice(&r);
             if let Some(j) = jacobian {
-                j[(0, 0)] = x.exp();
+                j.copy_from_slice(&d);
             }
             Ok(())
         }
+    }
+
+    /// A graph of one scalar k0 = `start` under `model`.
+    fn scalar_problem<const M: usize>(
+        model: fn(f64) -> Option<([f64; M], [f64; M])>,
+        start: f64,
+    ) -> (Key, FactorGraph, Values) {
+        let key = Key::new('k', 0);
+        let mut graph = FactorGraph::new();
+        graph.add(
+            ScalarResiduals { keys: [key], model },
+            NoiseModel::isotropic(M, 1.0).unwrap(),
+            None,
+            FactorKind::OdometryScale,
+        );
+        let mut initial = Values::new();
+        initial.insert_value(key, Value::Scalar(start));
+        (key, graph, initial)
+    }
+
+    /// r = eˣ − e (minimum at x = 1), which cannot be evaluated past x = 2,
+    /// as a stalk cannot be projected once a step puts it in a camera's centre.
+    fn bounded(x: f64) -> Option<([f64; 1], [f64; 1])> {
+        (x <= 2.0).then(|| ([x.exp() - 1f64.exp()], [x.exp()]))
     }
 
     /// From x = −0.5 the first Gauss-Newton step lands at x ≈ 2.98, where the
@@ -533,16 +557,7 @@ mod tests {
     }
 
     fn rejected_and_recovered(start: f64) {
-        let key = Key::new('k', 0);
-        let mut graph = FactorGraph::new();
-        graph.add(
-            Bounded { keys: [key] },
-            NoiseModel::isotropic(1, 1.0).unwrap(),
-            None,
-            FactorKind::OdometryScale,
-        );
-        let mut initial = Values::new();
-        initial.insert_value(key, Value::Scalar(start));
+        let (key, graph, initial) = scalar_problem(bounded, start);
         let solution = optimize(
             &graph,
             &initial,
@@ -584,45 +599,10 @@ mod tests {
     /// to the minimum along it, and the solve needs at most half the iterations.
     #[test]
     fn aitken_shortening_ends_steps_that_overshoot_each_other() {
-        #[derive(Debug)]
-        struct Overshooting {
-            keys: [Key; 1],
-        }
-        impl Factor for Overshooting {
-            fn keys(&self) -> &[Key] {
-                &self.keys
-            }
-            fn residual_dim(&self) -> usize {
-                2
-            }
-            fn evaluate(
-                &self,
-                values: &[&Value],
-                residual: &mut DVector<f64>,
-                jacobian: Option<&mut DMatrix<f64>>,
-            ) -> Result<(), FactorError> {
-                let Value::Scalar(x) = *values[0] else {
-                    return Err(FactorError::Missing(self.keys[0]));
-                };
-                residual[0] = x + 1.0;
-                residual[1] = -0.5 * x * x + x - 1.0;
-                if let Some(j) = jacobian {
-                    j[(0, 0)] = 1.0;
-                    j[(1, 0)] = 1.0 - x;
-                }
-                Ok(())
-            }
-        }
-        let key = Key::new('k', 0);
-        let mut graph = FactorGraph::new();
-        graph.add(
-            Overshooting { keys: [key] },
-            NoiseModel::isotropic(2, 1.0).unwrap(),
-            None,
-            FactorKind::OdometryScale,
+        let (key, graph, initial) = scalar_problem(
+            |x| Some(([x + 1.0, -0.5 * x * x + x - 1.0], [1.0, 1.0 - x])),
+            -0.3,
         );
-        let mut initial = Values::new();
-        initial.insert_value(key, Value::Scalar(-0.3));
         let solve = |aitken_reversals| {
             optimize(
                 &graph,
