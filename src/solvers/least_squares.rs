@@ -485,12 +485,14 @@ mod tests {
     use crate::graph::{Factor, FactorError, FactorKind, NoiseModel};
     use nalgebra::{DMatrix, DVector};
 
-    /// Residuals of one scalar x, with their derivatives: `model(x)` gives
-    /// (r, dr/dx), or None where the residual cannot be evaluated.
+    /// (r, dr/dx) at x, or None where the residual cannot be evaluated.
+    type ScalarModel<const M: usize> = fn(f64) -> Option<([f64; M], [f64; M])>;
+
+    /// Residuals of one scalar x.
     #[derive(Debug)]
     struct ScalarResiduals<const M: usize> {
         keys: [Key; 1],
-        model: fn(f64) -> Option<([f64; M], [f64; M])>,
+        model: ScalarModel<M>,
     }
 
     impl<const M: usize> Factor for ScalarResiduals<M> {
@@ -521,7 +523,7 @@ mod tests {
 
     /// A graph of one scalar k0 = `start` under `model`.
     fn scalar_problem<const M: usize>(
-        model: fn(f64) -> Option<([f64; M], [f64; M])>,
+        model: ScalarModel<M>,
         start: f64,
     ) -> (Key, FactorGraph, Values) {
         let key = Key::new('k', 0);
