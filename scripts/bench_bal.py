@@ -21,8 +21,12 @@ def ceres_binary():
     src = os.path.join(SHARED, "bench", "ceres_bal.cc")
     if not os.path.exists(out) or os.path.getmtime(out) < os.path.getmtime(src):
         os.makedirs(os.path.dirname(out), exist_ok=True)
-        eigen = subprocess.check_output(["pkg-config", "--cflags", "eigen3"], text=True).split()
-        subprocess.check_call(["g++", "-O2", "-std=c++17", *eigen, src, "-o", out, "-lceres", "-lglog", "-lgflags"])
+        try:
+            eigen = subprocess.check_output(["pkg-config", "--cflags", "eigen3"], text=True).split()
+            subprocess.check_call(["g++", "-O2", "-std=c++17", *eigen, src, "-o", out, "-lceres", "-lglog", "-lgflags"])
+        except (OSError, subprocess.CalledProcessError) as e:
+            sys.exit("bench_bal.py: cannot build the Ceres runner %s (%s); install Ceres with "
+                     "`apt-get install libceres-dev`" % (src, e))
     return out
 
 
