@@ -4,21 +4,32 @@ file rowslam's Schur path, rowslam's plain sparse Cholesky and Ceres SPARSE_SCHU
 in turn, alternating, --repeat times each; medians are compared.
 
 rowslam: `bal solve --json` solve_seconds (LM, Marquardt damping, file reading
-excluded). Ceres: ../shared/bench/ceres_bal.cc median_s (LM SPARSE_SCHUR, function
+excluded). Ceres: BENCH/ceres_bal.cc median_s (LM SPARSE_SCHUR, function
 tolerance 1e-6), built here on first use (needs `apt-get install libceres-dev`).
-Usage: python3 scripts/bench_bal.py [--repeat 5] [FILES...]
+FILES default to the two BAL problems in DATA/bal.
+Usage: python3 scripts/bench_bal.py [--repeat 5] [--data DIR] [--bench DIR] [FILES...]
+  --data DIR   the public benchmark data (default: ../shared/data from the repository root)
+  --bench DIR  the peer runners (default: bench/ beside DIR, i.e. ../shared/bench)
 """
 import argparse, json, os, statistics, subprocess, sys
+from pathlib import Path
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SHARED = os.path.join(ROOT, "..", "shared")
-# Published Ceres optima (../shared/bench/README.md).
+DEFAULT_DATA = Path(__file__).resolve().parent.parent / ".." / "shared" / "data"
+# Published Ceres optima (BENCH/README.md).
 CERES_COST = {"problem-49-7776-pre.txt": 13344.32, "problem-21-11315-pre.txt": 30378.65}
 
 
-def ceres_binary():
+def need_dir(path, what, hint):
+    """`path` if it is a folder, else exit with a message that names the option to give."""
+    if not os.path.isdir(path):
+        sys.exit("bench_bal.py: no %s at %s; %s" % (what, os.path.normpath(path), hint))
+    return path
+
+
+def ceres_binary(bench):
     out = os.path.join(os.path.expanduser("~"), ".cache", "rowslam-bench", "ceres_bal")
-    src = os.path.join(SHARED, "bench", "ceres_bal.cc")
+    src = os.path.join(bench, "ceres_bal.cc")
     if not os.path.exists(out) or os.path.getmtime(out) < os.path.getmtime(src):
         os.makedirs(os.path.dirname(out), exist_ok=True)
         try:
@@ -31,14 +42,25 @@ def ceres_binary():
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description="Bundle adjustment against Ceres 2.1, side by side.")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--data", metavar="DIR", default=str(DEFAULT_DATA),
+                    help="the public benchmark data, with bal/problem-*.txt (default: ../shared/data "
+                    "from the repository root)")
+    ap.add_argument("--bench", metavar="DIR", default=None,
+                    help="the peer runners, with ceres_bal.cc (default: bench/ beside --data, "
+                    "i.e. ../shared/bench)")
     ap.add_argument("--bin", default=None)
     ap.add_argument("files", nargs="*")
     a = ap.parse_args()
+    if not a.files:
+        need_dir(os.path.join(a.data, "bal"), "public BAL problems (bal/problem-*.txt)",
+                 "give the benchmark data folder with --data DIR")
+    bench = need_dir(a.bench or os.path.join(a.data, "..", "bench"), "peer runners (ceres_bal.cc)",
+                     "give their folder with --bench DIR")
     binary = a.bin or subprocess.check_output([os.path.join(ROOT, "scripts/build.sh")], text=True).strip()
-    ceres = ceres_binary()
-    files = a.files or [os.path.join(SHARED, "data/bal", n) for n in CERES_COST]
+    ceres = ceres_binary(bench)
+    files = a.files or [os.path.join(a.data, "bal", n) for n in CERES_COST]
     print("1 thread each, median of %d alternating runs, %s" % (a.repeat, os.uname().nodename))
     print("| file | solver | final cost | iterations | median s | / Ceres | cost ≤ Ceres·(1+1e-6) |")
     print("|---|---|---:|---:|---:|---:|---|")

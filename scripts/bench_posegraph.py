@@ -4,41 +4,64 @@ alternating, --repeat times each, and the medians are compared.
 
 rowslam: `g2o solve --json` solve_seconds (initialization included, file reading
 excluded), LM from the file's guess, or from the chordal start on the
-needs_global_init files. GTSAM: ../shared/bench/gtsam_g2o.py median_s of `lm`, or
+needs_global_init files. GTSAM: BENCH/gtsam_g2o.py median_s of `lm`, or
 of `init-lm` (InitializePose3 + LM) on those files. GTSAM's wheel runs on one thread.
-Usage: .venv/bin/python scripts/bench_posegraph.py [--repeat 5] [--threads 1] [FILES...]
+FILES are names in DATA/posegraph without `.g2o` (default: the nine below).
+Usage: .venv/bin/python scripts/bench_posegraph.py [--repeat 5] [--threads 1]
+       [--data DIR] [--bench DIR] [FILES...]
+  --data DIR   the public benchmark data (default: ../shared/data from the repository root)
+  --bench DIR  the peer runners (default: bench/ beside DIR, i.e. ../shared/bench)
 """
 import argparse, json, os, statistics, subprocess, sys
+from pathlib import Path
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SHARED = os.path.join(ROOT, "..", "shared")
+DEFAULT_DATA = Path(__file__).resolve().parent.parent / ".." / "shared" / "data"
 DEFAULT = ["sphere2500", "parking-garage", "torus3D", "sphere_bignoise_vertex3", "cubicle",
            "smallGrid3D", "tinyGrid3D", "input_M3500_g2o", "city10000"]
 
 
+def need_dir(path, what, hint):
+    """`path` if it is a folder, else exit with a message that names the option to give."""
+    if not os.path.isdir(path):
+        sys.exit("bench_posegraph.py: no %s at %s; %s" % (what, os.path.normpath(path), hint))
+    return path
+
+
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description="Pose-graph speed against GTSAM 4.3, side by side.")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--data", metavar="DIR", default=str(DEFAULT_DATA),
+                    help="the public benchmark data, with posegraph/*.g2o (default: ../shared/data "
+                    "from the repository root)")
+    ap.add_argument("--bench", metavar="DIR", default=None,
+                    help="the peer runners, with gtsam_g2o.py and reference_costs.json (default: "
+                    "bench/ beside --data, i.e. ../shared/bench)")
     ap.add_argument("--bin", default=None)
     ap.add_argument("files", nargs="*")
     a = ap.parse_args()
+    posegraphs = need_dir(os.path.join(a.data, "posegraph"), "public pose graphs (posegraph/*.g2o)",
+                          "give the benchmark data folder with --data DIR")
+    bench = need_dir(a.bench or os.path.join(a.data, "..", "bench"),
+                     "peer runners (gtsam_g2o.py, reference_costs.json)",
+                     "give their folder with --bench DIR")
     binary = a.bin or subprocess.check_output([os.path.join(ROOT, "scripts/build.sh")], text=True).strip()
-    ref = json.load(open(os.path.join(SHARED, "bench/reference_costs.json")))
+    ref = json.load(open(os.path.join(bench, "reference_costs.json")))
     names = a.files or DEFAULT
     print("rowslam --threads %d, GTSAM 4.3.0 wheel (1 thread), median of %d alternating runs each, %s"
           % (a.threads, a.repeat, os.uname().nodename))
     print("| file | start | rowslam cost | GTSAM cost | rowslam s | GTSAM s | ratio | equal cost |")
     print("|---|---|---|---|---|---|---|---|")
     for n in names:
-        path = os.path.join(SHARED, "data/posegraph", n + ".g2o")
+        path = os.path.join(posegraphs, n + ".g2o")
         glob_init = ref[n + ".g2o"].get("needs_global_init", False)
         init, method = ("chordal", "init-lm") if glob_init else ("file", "lm")
         ours, theirs, oc, tc = [], [], None, None
         for _ in range(a.repeat):
             r = json.loads(subprocess.check_output([binary, "g2o", "solve", path, "--init", init, "--threads", str(a.threads), "--json"], stderr=subprocess.DEVNULL))
             ours.append(r["solve_seconds"]); oc = r["final_cost"]
-            g = subprocess.check_output([sys.executable, os.path.join(SHARED, "bench/gtsam_g2o.py"), path, "--repeat", "1", "--methods", method], text=True)
+            g = subprocess.check_output([sys.executable, os.path.join(bench, "gtsam_g2o.py"), path, "--repeat", "1", "--methods", method], text=True)
             g = json.loads(g.strip().splitlines()[-1])
             theirs.append(g["median_s"]); tc = g["final_cost"]
         mo, mt = statistics.median(ours), statistics.median(theirs)

@@ -1,30 +1,53 @@
 #!/usr/bin/env python3
-"""Correctness on every file in ../shared/data/posegraph, checked by GTSAM.
+"""Correctness on every pose graph of the public benchmark data, checked by GTSAM.
 
-For each file: rowslam from the file's guess and from the chordal start, each result
-written to g2o and re-scored by ../shared/bench/score_g2o.py (GTSAM's own cost of our
-VERTEX lines). Checks, as the factor-graph issue states them:
+For each file in DATA/posegraph: rowslam from the file's guess and from the chordal
+start, each result written to g2o and re-scored by BENCH/score_g2o.py (GTSAM's own
+cost of our VERTEX lines; reference costs from BENCH/reference_costs.json). Checks,
+as the factor-graph issue states them:
   file init:    cost <= GTSAM 4.3 LM from the same start x (1 + 1e-6)
   chordal init: on needs_global_init files, cost <= best x (1 + 1e-6);
                 elsewhere no higher than the file-init result x (1 + 1e-6) (both
                 runs stop at the same minimum, each within the 1e-6 relative stopping
                 tolerance, so their last digits differ either way).
-Usage: .venv/bin/python scripts/check_posegraphs.py [--bin PATH] [FILES...]
+Usage: .venv/bin/python scripts/check_posegraphs.py [--data DIR] [--bench DIR] [--bin PATH] [FILES...]
+  --data DIR   the public benchmark data (default: ../shared/data from the repository root)
+  --bench DIR  the peer runners (default: bench/ beside DIR, i.e. ../shared/bench)
 """
 import argparse, glob, json, os, subprocess, sys, tempfile
+from pathlib import Path
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SHARED = os.path.join(ROOT, "..", "shared")
+DEFAULT_DATA = Path(__file__).resolve().parent.parent / ".." / "shared" / "data"
+
+
+def need_dir(path, what, hint):
+    """`path` if it is a folder, else exit with a message that names the option to give."""
+    if not os.path.isdir(path):
+        sys.exit("check_posegraphs.py: no %s at %s; %s" % (what, os.path.normpath(path), hint))
+    return path
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description="Correctness on every public pose graph, scored by GTSAM.")
+    ap.add_argument("--data", metavar="DIR", default=str(DEFAULT_DATA),
+                    help="the public benchmark data, with posegraph/*.g2o (default: ../shared/data "
+                    "from the repository root)")
+    ap.add_argument("--bench", metavar="DIR", default=None,
+                    help="the peer runners, with score_g2o.py and reference_costs.json (default: "
+                    "bench/ beside --data, i.e. ../shared/bench)")
     ap.add_argument("--bin", default=None)
     ap.add_argument("files", nargs="*")
     a = ap.parse_args()
+    if not a.files:
+        need_dir(os.path.join(a.data, "posegraph"), "public pose graphs (posegraph/*.g2o)",
+                 "give the benchmark data folder with --data DIR")
+    bench = need_dir(a.bench or os.path.join(a.data, "..", "bench"),
+                     "peer runners (score_g2o.py, reference_costs.json)",
+                     "give their folder with --bench DIR")
     binary = a.bin or subprocess.check_output([os.path.join(ROOT, "scripts/build.sh")], text=True).strip()
-    ref = json.load(open(os.path.join(SHARED, "bench/reference_costs.json")))
-    files = a.files or sorted(glob.glob(os.path.join(SHARED, "data/posegraph/*.g2o")))
+    ref = json.load(open(os.path.join(bench, "reference_costs.json")))
+    files = a.files or sorted(glob.glob(os.path.join(a.data, "posegraph/*.g2o")))
     tmp = tempfile.mkdtemp()
     failures = 0
     print("| file | init | rowslam (scored by GTSAM) | GTSAM LM | best | iterations | check |")
@@ -36,7 +59,7 @@ def main():
         for init in ["file", "chordal"]:
             out = os.path.join(tmp, name + "." + init)
             rec = json.loads(subprocess.check_output([binary, "g2o", "solve", path, "--init", init, "--json", "-o", out], stderr=subprocess.DEVNULL))
-            scored = json.loads(subprocess.check_output([sys.executable, os.path.join(SHARED, "bench/score_g2o.py"), path, out]))
+            scored = json.loads(subprocess.check_output([sys.executable, os.path.join(bench, "score_g2o.py"), path, out]))
             cost = scored["cost"]
             costs[init] = cost
             if abs(cost - rec["final_cost"]) > 1e-9 * max(cost, 1.0):
