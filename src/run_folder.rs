@@ -5,7 +5,8 @@ use std::path::Path;
 
 use anyhow::{bail, Context};
 
-use crate::frontend::builder::{build_graph, BuildReport, BuilderOptions};
+use crate::frontend::builder::{BuildReport, BuilderOptions};
+use crate::mapping::build_graph;
 use crate::sim::{simulate, Scenario, SimulatedRun};
 
 /// A simulated run, its graph, and the bytes of the files it is written as.

@@ -6,7 +6,8 @@
 
 use nalgebra::Vector3;
 use rowslam::eval::{evaluate, Metrics};
-use rowslam::frontend::builder::{build_graph, BuildError, BuilderOptions};
+use rowslam::frontend::builder::{BuildError, BuilderOptions};
+use rowslam::mapping::build_graph;
 use rowslam::frontend::cut_boxes::CutBoxes;
 use rowslam::frontend::initializer::InitError;
 use rowslam::graph::io::{GraphFile, GraphSelection, Measurement};

@@ -9,6 +9,8 @@
 //! the re-projection error, its detections), the solve report and the cost per
 //! factor kind, in the same versioned family as the graph file.
 
+pub mod build;
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::time::Instant;
@@ -24,6 +26,8 @@ use crate::graph::io::{
 use crate::graph::{FactorKind, Key, Value, Values};
 use crate::solvers::covariance::marginal_covariances;
 use crate::solvers::{optimize, SolverOptions, StepTrial};
+
+pub use build::{build_graph, pose_graph_start};
 
 pub const RESULT_FORMAT: &str = "rowslam-result";
 pub const RESULT_VERSION: u32 = 1;

@@ -8,6 +8,13 @@
 //! 2004, §3.2: λ·max(1/3, 1 − (2ϱ − 1)³) on success, λ·ν with ν doubling on failure)
 //! or GTSAM's fixed factor (÷10 on success, ×10 on failure); see
 //! [`super::options::LambdaSchedule`] for the measurements behind the default.
+//!
+//! [`optimize`] reads as Ceres' `TrustRegionMinimizer` and GTSAM's `tryLambda`:
+//! each iteration ([`Minimizer::iterate`]) tries steps ([`Minimizer::try_step`]:
+//! factorize, solve, shorten, evaluate, record) until one is accepted
+//! ([`Minimizer::accept`]) or λ runs out; a rejected step ([`Minimizer::reject`])
+//! restores the system and raises λ past the values whose step would repeat it
+//! ([`Minimizer::raise_past_repeats`]).
 
 use std::collections::BTreeSet;
 use std::time::Instant;
@@ -19,6 +26,9 @@ use super::linear::{CholeskyError, LinearSolver};
 use super::normal_equations::NormalEquations;
 use super::options::{Damping, LambdaSchedule};
 use super::report::{SolveReport, StepTrial, Termination};
+use super::step_shortening::{
+    aitken_length, cosine, longest_block, norm, point_step_limit, scaled_norm,
+};
 use super::{LinearSolverKind, Method, SolverError, SolverOptions};
 use crate::graph::{FactorGraph, Key, Value, Values};
 
@@ -29,13 +39,6 @@ pub struct Solution {
     pub report: SolveReport,
 }
 
-/// The system at the current estimate, set aside while a candidate is tried.
-struct Kept {
-    hessian: Vec<f64>,
-    gradient: Vec<f64>,
-    cost: f64,
-}
-
 /// Bounds on Marquardt's diagonal scaling (Ceres' min/max_lm_diagonal).
 const MIN_DIAGONAL: f64 = 1e-6;
 const MAX_DIAGONAL: f64 = 1e32;
@@ -43,15 +46,6 @@ const MAX_DIAGONAL: f64 = 1e32;
 /// A raised λ whose step provably differs from a rejected one by less than this
 /// fraction (in the damping metric) is passed over without a factorization.
 const SAME_STEP: f64 = 1e-2;
-
-/// ‖x‖ in the damping metric, √(Σ dₖ·xₖ²).
-fn scaled_norm(x: &[f64], scaling: &[f64]) -> f64 {
-    x.iter()
-        .zip(scaling)
-        .map(|(v, s)| s * v * v)
-        .sum::<f64>()
-        .sqrt()
-}
 
 pub(crate) fn pivot_error(
     graph: &FactorGraph,
@@ -71,102 +65,97 @@ pub(crate) fn pivot_error(
     }
 }
 
-/// λ after an accepted step with gain ratio `rho`.
-fn lower(lambda: &mut f64, nu: &mut f64, rho: f64, schedule: LambdaSchedule) {
-    match schedule {
-        LambdaSchedule::Nielsen => {
-            *lambda *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
-            *nu = 2.0;
+/// The λ policy: λ and Nielsen's ν, moved by the schedule.
+struct Lambda {
+    value: f64,
+    nu: f64,
+    schedule: LambdaSchedule,
+}
+
+impl Lambda {
+    fn new(initial: f64, schedule: LambdaSchedule) -> Self {
+        Lambda {
+            value: initial,
+            nu: 2.0,
+            schedule,
         }
-        LambdaSchedule::Fixed(factor) => *lambda /= factor,
     }
-}
 
-/// λ after a rejected step (or a failed factorization).
-fn raise(lambda: &mut f64, nu: &mut f64, schedule: LambdaSchedule) {
-    match schedule {
-        LambdaSchedule::Nielsen => {
-            *lambda *= *nu;
-            *nu *= 2.0;
+    /// After an accepted step with gain ratio `rho`.
+    fn lower(&mut self, rho: f64) {
+        match self.schedule {
+            LambdaSchedule::Nielsen => {
+                self.value *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
+                self.nu = 2.0;
+            }
+            LambdaSchedule::Fixed(factor) => self.value /= factor,
         }
-        LambdaSchedule::Fixed(factor) => *lambda *= factor,
+    }
+
+    /// After a rejected step (or a failed factorization).
+    fn raise(&mut self) {
+        match self.schedule {
+            LambdaSchedule::Nielsen => {
+                self.value *= self.nu;
+                self.nu *= 2.0;
+            }
+            LambdaSchedule::Fixed(factor) => self.value *= factor,
+        }
     }
 }
 
-/// ‖x‖₂.
-fn norm(x: &[f64]) -> f64 {
-    x.iter().map(|v| v * v).sum::<f64>().sqrt()
+/// The system at the current estimate, set aside while a candidate is tried.
+struct Kept {
+    hessian: Vec<f64>,
+    gradient: Vec<f64>,
+    cost: f64,
 }
 
-/// cos ∠(a, b), 0 when either is empty or zero (no previous step yet).
-fn cosine(a: &[f64], b: &[f64]) -> f64 {
-    let scale = norm(a) * norm(b);
-    if a.len() != b.len() || scale == 0.0 {
-        return 0.0;
-    }
-    a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>() / scale
+/// How an iteration ended.
+enum Iteration {
+    /// A step was taken: the new estimate and its cost.
+    Accepted(Vec<Value>, f64),
+    /// No step can be taken.
+    Stopped(Termination),
 }
 
-/// The variable whose block of `delta` is longest, and that length.
-fn longest_block(ne: &NormalEquations, delta: &[f64]) -> (String, f64) {
-    let (offsets, dims) = (ne.pattern.offsets(), ne.pattern.dims());
-    let (length, block) = (0..dims.len())
-        .map(|b| (norm(&delta[offsets[b]..offsets[b] + dims[b]]), b))
-        .fold((0.0, 0), |best, x| if x.0 > best.0 { x } else { best });
-    let key = ne
-        .variable_of_block
-        .get(block)
-        .map(|&i| ne.keys[i].to_string())
-        .unwrap_or_default();
-    (key, length)
+/// What one tried step came to.
+enum Trial {
+    /// Taken: the new estimate and its cost.
+    Accepted(Vec<Value>, f64),
+    Rejected,
+    /// The damped system could not be factorized.
+    NotFactorized(CholeskyError),
 }
 
-/// The fraction of `delta` that moves no point (a landmark block) farther than
-/// `limit`; 1 without a limit.
-fn point_step_limit(
-    limit: Option<f64>,
-    ne: &NormalEquations,
-    landmark: &[bool],
-    delta: &[f64],
-) -> f64 {
-    let Some(limit) = limit else { return 1.0 };
-    let (offsets, dims) = (ne.pattern.offsets(), ne.pattern.dims());
-    let longest = landmark
-        .iter()
-        .enumerate()
-        .filter(|(_, is_point)| **is_point)
-        .map(|(b, _)| norm(&delta[offsets[b]..offsets[b] + dims[b]]))
-        .fold(0.0f64, f64::max);
-    if longest > limit {
-        limit / longest
-    } else {
-        1.0
-    }
-}
-
-/// A step is taken to undo the previous one when their cosine is below this.
-const REVERSAL: f64 = -0.9;
-
-/// The fraction of `delta` at which the minimum along it lies when it undoes
-/// `previous`, the last accepted step, which was the fraction `taken` of its
-/// own solved step; 1 otherwise.
-///
-/// Steps that reverse each other come from an iteration that overshoots the
-/// minimum along that line by the same factor κ every time (the model curves
-/// less than the cost: a long row's sideways bend, README "Field scale"). With
-/// e the error along the line, the solved step is −κ·e; after the fraction t
-/// of it is taken the next is −κ·(1 − t·κ)·e, undoing q = (t·κ − 1)/t of the
-/// step taken. So κ = q + 1/t, and the minimum lies 1/κ = t/(1 + t·q) of the
-/// way along the new step: Aitken's Δ² extrapolation of the sequence to its
-/// limit (Aitken 1926; Householder, "Principles of Numerical Analysis", 1953,
-/// §3.4), 1/(1 + q) when the last step was taken whole.
-fn aitken_length(delta: &[f64], previous: &[f64], taken: f64) -> f64 {
-    if cosine(delta, previous) >= REVERSAL {
-        return 1.0;
-    }
-    let back: f64 = -delta.iter().zip(previous).map(|(d, p)| d * p).sum::<f64>();
-    let q = back / previous.iter().map(|p| p * p).sum::<f64>();
-    (taken / (1.0 + taken * q)).min(1.0)
+/// The solve in progress: the linearized system at the current estimate, the
+/// linear solver, λ, and the scratch vectors of a step.
+struct Minimizer<'a> {
+    graph: &'a FactorGraph,
+    options: &'a SolverOptions,
+    start: Instant,
+    report: SolveReport,
+    ne: NormalEquations,
+    state: Vec<Value>,
+    /// Which blocks are point landmarks (the step cap and Schur act on them).
+    landmark: Vec<bool>,
+    linear: LinearSolver,
+    inner: Option<InnerIterations>,
+    cost: f64,
+    lambda: Lambda,
+    /// λ·D, added to the diagonal as the system is factorized.
+    damping_shift: Vec<f64>,
+    /// D of the damped system.
+    scaling: Vec<f64>,
+    delta: Vec<f64>,
+    /// The last solved step before any shortening, and scratch for its sensitivity.
+    velocity: Vec<f64>,
+    sensitivity: Vec<f64>,
+    /// The last accepted step, for the trials' cosines.
+    previous_step: Vec<f64>,
+    /// The fraction of its solved step that the last accepted step was.
+    previous_fraction: f64,
+    kept: Kept,
 }
 
 /// Minimises the graph's cost from `initial`, holding the keys in `fixed` constant.
@@ -176,307 +165,436 @@ pub fn optimize(
     fixed: &BTreeSet<Key>,
     options: &SolverOptions,
 ) -> Result<Solution, SolverError> {
-    let start = Instant::now();
-    options.validate().map_err(SolverError::Options)?;
-    diagnostics::check_structure(graph, initial, fixed)?;
-    let mut report = SolveReport::new(options.method, options.linear_solver, options.threads);
-    report.factors = graph.len();
+    let mut minimizer = Minimizer::new(graph, initial, fixed, options)?;
+    let termination = minimizer.run()?;
+    let mut report = minimizer.report;
+    report.termination = termination;
+    report.final_cost = minimizer.cost;
+    report.total_seconds = minimizer.start.elapsed().as_secs_f64();
+    Ok(Solution {
+        values: minimizer.ne.values(&minimizer.state),
+        report,
+    })
+}
 
-    let t = Instant::now();
-    let schur = options.linear_solver == LinearSolverKind::Schur;
-    let (mut ne, mut state) = NormalEquations::new(
-        graph,
-        initial,
-        |k| fixed.contains(&k),
-        options.threads,
-        schur,
-    )?;
-    if options.carry_points {
-        ne.carry_points(&carried::choose_hosts(graph, initial, fixed));
-    }
-    report.variables = ne.variable_of_block.len();
-    report.unknowns = ne.pattern.size();
-    ne.linearize(graph, &state)?;
-    SolveReport::add(&mut report.linearize_seconds, t.elapsed());
-    diagnostics::check_rank(graph, &ne)?;
+impl<'a> Minimizer<'a> {
+    /// Checks the problem, linearizes at `initial` and analyses the pattern.
+    fn new(
+        graph: &'a FactorGraph,
+        initial: &Values,
+        fixed: &BTreeSet<Key>,
+        options: &'a SolverOptions,
+    ) -> Result<Self, SolverError> {
+        let start = Instant::now();
+        options.validate().map_err(SolverError::Options)?;
+        diagnostics::check_structure(graph, initial, fixed)?;
+        let mut report = SolveReport::new(options.method, options.linear_solver, options.threads);
+        report.factors = graph.len();
 
-    let t = Instant::now();
-    // faer runs sequentially: its parallel kernels may sum in another order, and
-    // the estimate must not depend on the thread count.
-    let landmark: Vec<bool> = ne
-        .variable_of_block
-        .iter()
-        .map(|&i| matches!(state[i], Value::Point3(_)))
-        .collect();
-    let mut linear = LinearSolver::new(options.linear_solver, &ne.pattern, &landmark)
-        .map_err(|e| pivot_error(graph, &ne, e))?;
-    if let LinearSolver::Schur(schur) = &linear {
-        report.landmarks_eliminated = schur.landmark_count();
-        report.reduced_unknowns = schur.reduced_size();
-    }
-    SolveReport::add(&mut report.symbolic_seconds, t.elapsed());
+        let t = Instant::now();
+        let schur = options.linear_solver == LinearSolverKind::Schur;
+        let (mut ne, state) = NormalEquations::new(
+            graph,
+            initial,
+            |k| fixed.contains(&k),
+            options.threads,
+            schur,
+        )?;
+        if options.carry_points {
+            ne.carry_points(&carried::choose_hosts(graph, initial, fixed));
+        }
+        report.variables = ne.variable_of_block.len();
+        report.unknowns = ne.pattern.size();
+        ne.linearize(graph, &state)?;
+        SolveReport::add(&mut report.linearize_seconds, t.elapsed());
+        diagnostics::check_rank(graph, &ne)?;
 
-    let mut inner = (options.inner_iterations && options.method == Method::LevenbergMarquardt)
-        .then(|| {
-            InnerIterations::new(
-                graph,
-                &ne.keys,
-                &state,
-                |i| ne.block_of[i].is_some(),
-                options.max_point_step,
-            )
+        let t = Instant::now();
+        // faer runs sequentially: its parallel kernels may sum in another order, and
+        // the estimate must not depend on the thread count.
+        let landmark: Vec<bool> = ne
+            .variable_of_block
+            .iter()
+            .map(|&i| matches!(state[i], Value::Point3(_)))
+            .collect();
+        let linear = LinearSolver::new(options.linear_solver, &ne.pattern, &landmark)
+            .map_err(|e| pivot_error(graph, &ne, e))?;
+        if let LinearSolver::Schur(schur) = &linear {
+            report.landmarks_eliminated = schur.landmark_count();
+            report.reduced_unknowns = schur.reduced_size();
+        }
+        SolveReport::add(&mut report.symbolic_seconds, t.elapsed());
+
+        let inner = (options.inner_iterations && options.method == Method::LevenbergMarquardt)
+            .then(|| {
+                InnerIterations::new(
+                    graph,
+                    &ne.keys,
+                    &state,
+                    |i| ne.block_of[i].is_some(),
+                    options.max_point_step,
+                )
+            })
+            .filter(|inner| !inner.is_empty());
+
+        let cost = ne.cost;
+        report.initial_cost = cost;
+        report.cost_history.push(cost);
+        let n = ne.pattern.size();
+        let kept = Kept {
+            hessian: vec![0.0; ne.hessian.len()],
+            gradient: vec![0.0; n],
+            cost,
+        };
+        Ok(Minimizer {
+            graph,
+            options,
+            start,
+            report,
+            ne,
+            state,
+            landmark,
+            linear,
+            inner,
+            cost,
+            lambda: Lambda::new(options.initial_lambda, options.lambda_schedule),
+            damping_shift: vec![0.0; n],
+            scaling: vec![0.0; n],
+            delta: vec![0.0; n],
+            velocity: vec![0.0; n],
+            sensitivity: vec![0.0; n],
+            previous_step: Vec::new(),
+            previous_fraction: 1.0,
+            kept,
         })
-        .filter(|inner| !inner.is_empty());
+    }
 
-    let mut cost = ne.cost;
-    report.initial_cost = cost;
-    report.cost_history.push(cost);
-    let n = ne.pattern.size();
-    // λ·D, added to the diagonal as the system is factorized.
-    let mut damping_shift = vec![0.0; n];
-    let mut delta = vec![0.0; n];
-    let mut scaling = vec![0.0; n];
-    // The last solved step before any shortening, and scratch for its sensitivity.
-    let mut velocity = vec![0.0; n];
-    let mut sensitivity = vec![0.0; n];
-    let mut lambda = options.initial_lambda;
-    let mut nu = 2.0;
-    // The last accepted step, for the trials' cosines.
-    let mut previous_step: Vec<f64> = Vec::new();
-    // The fraction of its solved step that the last accepted step was.
-    let mut previous_fraction = 1.0;
-    let mut kept = Kept {
-        hessian: vec![0.0; ne.hessian.len()],
-        gradient: vec![0.0; n],
-        cost,
-    };
+    fn is_lm(&self) -> bool {
+        self.options.method == Method::LevenbergMarquardt
+    }
 
-    let termination = 'outer: loop {
-        if cost == 0.0 {
-            break Termination::ZeroCost;
+    /// Iterates until a stopping rule holds.
+    fn run(&mut self) -> Result<Termination, SolverError> {
+        loop {
+            if let Some(done) = self.converged() {
+                return Ok(done);
+            }
+            self.update_scaling();
+            let (new_values, new_cost) = match self.iterate()? {
+                Iteration::Accepted(values, cost) => (values, cost),
+                Iteration::Stopped(done) => return Ok(done),
+            };
+            self.report.iterations += 1;
+            self.report.cost_history.push(new_cost);
+            let decrease = self.cost - new_cost;
+            self.state = new_values;
+            let old_cost = self.cost;
+            self.cost = new_cost;
+            if decrease <= self.options.absolute_tolerance {
+                return Ok(Termination::AbsoluteDecrease);
+            }
+            if decrease <= self.options.relative_tolerance * old_cost {
+                return Ok(Termination::RelativeDecrease);
+            }
         }
-        if ne.gradient.iter().fold(0.0f64, |m, g| m.max(g.abs())) <= options.gradient_tolerance {
-            break Termination::GradientNorm;
+    }
+
+    /// The stopping rules checked before each iteration.
+    fn converged(&self) -> Option<Termination> {
+        if self.cost == 0.0 {
+            return Some(Termination::ZeroCost);
         }
-        if report.iterations >= options.max_iterations {
-            break Termination::MaxIterations;
+        let largest_gradient = self.ne.gradient.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+        if largest_gradient <= self.options.gradient_tolerance {
+            return Some(Termination::GradientNorm);
         }
-        for (k, s) in scaling.iter_mut().enumerate() {
-            *s = match options.damping {
+        if self.report.iterations >= self.options.max_iterations {
+            return Some(Termination::MaxIterations);
+        }
+        None
+    }
+
+    /// D of this iteration's damped systems.
+    fn update_scaling(&mut self) {
+        let ne = &self.ne;
+        for (k, s) in self.scaling.iter_mut().enumerate() {
+            *s = match self.options.damping {
                 Damping::Levenberg => 1.0,
                 Damping::Marquardt => {
                     ne.hessian[ne.pattern.diagonal_index(k)].clamp(MIN_DIAGONAL, MAX_DIAGONAL)
                 }
             };
         }
-        // Inner loop: raise λ until a step lowers the cost (GN: one try).
-        let mut cost_first = report.iterations == 0;
-        let (new_values, new_cost) = loop {
-            let t = Instant::now();
-            let shift = if options.method == Method::LevenbergMarquardt {
-                for (d, s) in damping_shift.iter_mut().zip(&scaling) {
-                    *d = lambda * s;
-                }
-                Some(&damping_shift[..])
-            } else {
-                None
-            };
-            let factorized = linear.factorize(&ne.pattern, &ne.hessian, shift);
-            SolveReport::add(&mut report.factorize_seconds, t.elapsed());
-            report.linear_solves += 1;
-            if let Err(e) = factorized {
-                if options.method == Method::GaussNewton {
-                    return Err(pivot_error(graph, &ne, e));
-                }
-                raise(&mut lambda, &mut nu, options.lambda_schedule);
-                if lambda > options.max_lambda {
-                    // Not even heavy damping makes the system definite: name where.
-                    let SolverError::NotPositiveDefinite {
-                        key,
-                        component,
-                        kinds,
-                    } = pivot_error(graph, &ne, e)
-                    else {
-                        break 'outer Termination::NoDecrease;
-                    };
-                    break 'outer Termination::NumericalFailure {
-                        key: key.to_string(),
-                        detail: format!("not positive definite even with λ = {lambda:e} (component {component}; factors: {kinds})"),
-                    };
-                }
-                continue;
-            }
-            let t = Instant::now();
-            for (d, g) in delta.iter_mut().zip(&ne.gradient) {
-                *d = -g;
-            }
-            linear
-                .solve_in_place(&ne.pattern, &mut delta)
-                .map_err(|e| pivot_error(graph, &ne, e))?;
-            velocity.copy_from_slice(&delta);
-            SolveReport::add(&mut report.solve_seconds, t.elapsed());
+    }
 
-            // Decrease predicted by the linear model: ½·δᵀ(λ·D·δ − g) (LM) or −½·gᵀδ (GN).
-            let damping = if options.method == Method::LevenbergMarquardt {
-                lambda
-            } else {
-                0.0
-            };
-            let mut predicted: f64 = 0.5
-                * delta
-                    .iter()
-                    .zip(&ne.gradient)
-                    .zip(&scaling)
-                    .map(|((d, g), s)| d * (damping * s * d - g))
-                    .sum::<f64>();
-            // The step may be shortened to αδ, and the model's decrease with it,
-            // m(0) − m(αδ) = −α·gᵀδ·(1 − α/2) + ½α²·λ·δᵀDδ (H·δ = −g − λ·D·δ):
-            // so that no point moves farther than `max_point_step`, and to where
-            // Aitken's Δ² puts the minimum along a step that undoes the last one.
-            let reversal = if options.aitken_reversals {
-                aitken_length(&delta, &previous_step, previous_fraction)
-            } else {
-                1.0
-            };
-            let alpha =
-                point_step_limit(options.max_point_step, &ne, &landmark, &delta).min(reversal);
-            if alpha < 1.0 {
-                let g_d: f64 = delta.iter().zip(&ne.gradient).map(|(d, g)| d * g).sum();
-                let d_d: f64 = delta.iter().zip(&scaling).map(|(d, s)| d * s * d).sum();
-                predicted =
-                    -alpha * g_d * (1.0 - alpha / 2.0) + 0.5 * alpha * alpha * damping * d_d;
-                delta.iter_mut().for_each(|d| *d *= alpha);
+    /// One iteration: raise λ until a step lowers the cost (GN: one try).
+    fn iterate(&mut self) -> Result<Iteration, SolverError> {
+        // The first step from the initial guess (the least trusted point: a long
+        // row's is rejected on every seed) and the tries after a rejection, while
+        // λ is still being raised, are judged by their cost alone first and
+        // linearized only once taken.
+        let mut cost_first = self.report.iterations == 0;
+        loop {
+            match self.try_step(cost_first)? {
+                Trial::Accepted(values, cost) => return Ok(Iteration::Accepted(values, cost)),
+                Trial::NotFactorized(e) => {
+                    if let Some(done) = self.after_failed_factorization(e)? {
+                        return Ok(Iteration::Stopped(done));
+                    }
+                }
+                Trial::Rejected => {
+                    self.reject(cost_first);
+                    cost_first = true;
+                    if !self.is_lm() {
+                        return Ok(Iteration::Stopped(Termination::CostIncreased));
+                    }
+                    if let Some(done) = self.raise_past_repeats()? {
+                        return Ok(Iteration::Stopped(done));
+                    }
+                }
             }
+        }
+    }
 
-            // Linearize at the candidate straight away: most steps are taken, and a
-            // taken step then needs no second pass. The current system is kept aside
-            // for a rejected one. The first step from the initial guess (the least
-            // trusted point: a long row's is rejected on every seed) and the tries
-            // after a rejection, while λ is still being raised, are judged by their
-            // cost alone first and linearized only once taken.
-            let t = Instant::now();
-            let mut candidate = ne.retract(&state, &delta);
-            // The landmarks' own decrease counts as predicted: the joint model
-            // did not promise it, and the gain ratio must not credit it to λ.
-            if let Some(pass) = inner.as_mut().map(|i| i.run(graph, &mut candidate)) {
-                predicted += pass.before - pass.after;
+    /// Factorizes the damped system, solves for the step, shortens it, evaluates
+    /// the candidate and records the trial.
+    fn try_step(&mut self, cost_first: bool) -> Result<Trial, SolverError> {
+        let t = Instant::now();
+        let shift = if self.is_lm() {
+            for (d, s) in self.damping_shift.iter_mut().zip(&self.scaling) {
+                *d = self.lambda.value * s;
             }
-            let evaluated = if cost_first {
-                ne.cost(graph, &candidate)
-            } else {
-                std::mem::swap(&mut ne.hessian, &mut kept.hessian);
-                std::mem::swap(&mut ne.gradient, &mut kept.gradient);
-                kept.cost = cost;
-                ne.linearize(graph, &candidate).map(|()| ne.cost)
-            };
-            // A candidate the factors cannot evaluate (not finitely, or not at
-            // all: a stalk stepped into a camera's centre) is a rejected step;
-            // only the starting point's failures are the problem's.
-            let candidate_cost = match evaluated {
-                Ok(c) if c.is_finite() => c,
-                Ok(_) | Err(SolverError::NonFinite { .. }) | Err(SolverError::Factor { .. }) => {
-                    f64::INFINITY
-                }
-                Err(e) => return Err(e),
-            };
-            SolveReport::add(&mut report.linearize_seconds, t.elapsed());
-
-            let actual = cost - candidate_cost;
-            let taken = if options.method == Method::GaussNewton {
-                candidate_cost <= cost
-            } else {
-                candidate_cost.is_finite() && actual > 0.0 && predicted > 0.0
-            };
-            let (largest_key, largest_step) = longest_block(&ne, &delta);
-            report.trials.push(StepTrial {
-                iteration: report.iterations,
-                lambda: damping,
-                cost,
-                candidate_cost,
-                predicted_decrease: predicted,
-                gain_ratio: actual / predicted,
-                step_norm: norm(&delta),
-                step_cosine: cosine(&delta, &previous_step),
-                step_fraction: alpha,
-                largest_key,
-                largest_step,
-                accepted: taken,
-                seconds: start.elapsed().as_secs_f64(),
-            });
-            if taken {
-                previous_step.clone_from(&delta);
-                previous_fraction = alpha;
-                if options.method == Method::LevenbergMarquardt {
-                    lower(
-                        &mut lambda,
-                        &mut nu,
-                        actual / predicted,
-                        options.lambda_schedule,
-                    );
-                }
-                if cost_first {
-                    let t = Instant::now();
-                    ne.linearize(graph, &candidate)?;
-                    SolveReport::add(&mut report.linearize_seconds, t.elapsed());
-                }
-                break (candidate, candidate_cost);
-            }
-            if !cost_first {
-                std::mem::swap(&mut ne.hessian, &mut kept.hessian);
-                std::mem::swap(&mut ne.gradient, &mut kept.gradient);
-                ne.cost = kept.cost;
-            }
-            cost_first = true;
-            if options.method == Method::GaussNewton {
-                break 'outer Termination::CostIncreased;
-            }
-            // Raising λ to λ' changes the step by at most (λ' − λ)·‖(H + λD)⁻¹·D·δ‖_D:
-            // in the eigenbasis of the damped system each component of δ shrinks by
-            // (λ' − λ)/(μ + λ') ≤ (λ' − λ)/(μ + λ). Far below the spectrum the next
-            // tries repeat the rejected step (a long first step at tiny λ takes
-            // several), so λ goes past them without factorizing, one solve with the
-            // factorization at hand instead. The λ sequence is the schedule's own.
-            let rejected_lambda = lambda;
-            for ((w, d), s) in sensitivity.iter_mut().zip(&velocity).zip(&scaling) {
-                *w = s * d;
-            }
-            let t = Instant::now();
-            linear
-                .solve_in_place(&ne.pattern, &mut sensitivity)
-                .map_err(|e| pivot_error(graph, &ne, e))?;
-            SolveReport::add(&mut report.solve_seconds, t.elapsed());
-            let rate = scaled_norm(&sensitivity, &scaling) / scaled_norm(&velocity, &scaling);
-            loop {
-                raise(&mut lambda, &mut nu, options.lambda_schedule);
-                if lambda > options.max_lambda {
-                    break 'outer Termination::NoDecrease;
-                }
-                if !((lambda - rejected_lambda) * rate < SAME_STEP) {
-                    break;
-                }
-                report.skipped_trials += 1;
-            }
+            Some(&self.damping_shift[..])
+        } else {
+            None
         };
-        report.iterations += 1;
-        report.cost_history.push(new_cost);
-        let decrease = cost - new_cost;
-        state = new_values;
-        let old_cost = cost;
-        cost = new_cost;
-        if decrease <= options.absolute_tolerance {
-            break Termination::AbsoluteDecrease;
+        let factorized = self
+            .linear
+            .factorize(&self.ne.pattern, &self.ne.hessian, shift);
+        SolveReport::add(&mut self.report.factorize_seconds, t.elapsed());
+        self.report.linear_solves += 1;
+        if let Err(e) = factorized {
+            return Ok(Trial::NotFactorized(e));
         }
-        if decrease <= options.relative_tolerance * old_cost {
-            break Termination::RelativeDecrease;
+        self.solve_step()?;
+        let damping = if self.is_lm() { self.lambda.value } else { 0.0 };
+        let (alpha, mut predicted) = self.shorten_step(damping);
+
+        let t = Instant::now();
+        let mut candidate = self.ne.retract(&self.state, &self.delta);
+        // The landmarks' own decrease counts as predicted: the joint model
+        // did not promise it, and the gain ratio must not credit it to λ.
+        if let Some(pass) = self.inner.as_mut().map(|i| i.run(self.graph, &mut candidate)) {
+            predicted += pass.before - pass.after;
         }
-    };
-    report.termination = termination;
-    report.final_cost = cost;
-    report.total_seconds = start.elapsed().as_secs_f64();
-    Ok(Solution {
-        values: ne.values(&state),
-        report,
-    })
+        let candidate_cost = self.evaluate(&candidate, cost_first)?;
+        SolveReport::add(&mut self.report.linearize_seconds, t.elapsed());
+
+        let actual = self.cost - candidate_cost;
+        let taken = if self.is_lm() {
+            candidate_cost.is_finite() && actual > 0.0 && predicted > 0.0
+        } else {
+            candidate_cost <= self.cost
+        };
+        self.record_trial(damping, candidate_cost, predicted, alpha, taken);
+        if !taken {
+            return Ok(Trial::Rejected);
+        }
+        self.accept(alpha, actual / predicted, &candidate, cost_first)?;
+        Ok(Trial::Accepted(candidate, candidate_cost))
+    }
+
+    /// δ = −(H + λD)⁻¹g with the factorization at hand.
+    fn solve_step(&mut self) -> Result<(), SolverError> {
+        let t = Instant::now();
+        for (d, g) in self.delta.iter_mut().zip(&self.ne.gradient) {
+            *d = -g;
+        }
+        self.linear
+            .solve_in_place(&self.ne.pattern, &mut self.delta)
+            .map_err(|e| pivot_error(self.graph, &self.ne, e))?;
+        self.velocity.copy_from_slice(&self.delta);
+        SolveReport::add(&mut self.report.solve_seconds, t.elapsed());
+        Ok(())
+    }
+
+    /// Shortens δ to αδ and returns α with the linear model's predicted decrease,
+    /// ½·δᵀ(λ·D·δ − g) (LM) or −½·gᵀδ (GN) for the whole step.
+    fn shorten_step(&mut self, damping: f64) -> (f64, f64) {
+        let (delta, gradient, scaling) = (&mut self.delta, &self.ne.gradient, &self.scaling);
+        let mut predicted: f64 = 0.5
+            * delta
+                .iter()
+                .zip(gradient)
+                .zip(scaling)
+                .map(|((d, g), s)| d * (damping * s * d - g))
+                .sum::<f64>();
+        // The step may be shortened to αδ, and the model's decrease with it,
+        // m(0) − m(αδ) = −α·gᵀδ·(1 − α/2) + ½α²·λ·δᵀDδ (H·δ = −g − λ·D·δ):
+        // so that no point moves farther than `max_point_step`, and to where
+        // Aitken's Δ² puts the minimum along a step that undoes the last one.
+        let reversal = if self.options.aitken_reversals {
+            aitken_length(delta, &self.previous_step, self.previous_fraction)
+        } else {
+            1.0
+        };
+        let alpha = point_step_limit(self.options.max_point_step, &self.ne, &self.landmark, delta)
+            .min(reversal);
+        if alpha < 1.0 {
+            let g_d: f64 = delta.iter().zip(gradient).map(|(d, g)| d * g).sum();
+            let d_d: f64 = delta.iter().zip(scaling).map(|(d, s)| d * s * d).sum();
+            predicted = -alpha * g_d * (1.0 - alpha / 2.0) + 0.5 * alpha * alpha * damping * d_d;
+            delta.iter_mut().for_each(|d| *d *= alpha);
+        }
+        (alpha, predicted)
+    }
+
+    /// The candidate's cost. Unless `cost_first`, the system is linearized at the
+    /// candidate straight away (most steps are taken, and a taken step then needs
+    /// no second pass), with the current one kept aside for a rejection. A
+    /// candidate the factors cannot evaluate (not finitely, or not at all: a
+    /// stalk stepped into a camera's centre) costs ∞, a rejected step; only the
+    /// starting point's failures are the problem's.
+    fn evaluate(&mut self, candidate: &[Value], cost_first: bool) -> Result<f64, SolverError> {
+        let evaluated = if cost_first {
+            self.ne.cost(self.graph, candidate)
+        } else {
+            std::mem::swap(&mut self.ne.hessian, &mut self.kept.hessian);
+            std::mem::swap(&mut self.ne.gradient, &mut self.kept.gradient);
+            self.kept.cost = self.cost;
+            self.ne.linearize(self.graph, candidate).map(|()| self.ne.cost)
+        };
+        match evaluated {
+            Ok(c) if c.is_finite() => Ok(c),
+            Ok(_) | Err(SolverError::NonFinite { .. }) | Err(SolverError::Factor { .. }) => {
+                Ok(f64::INFINITY)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The trial's record in the report (`--trace`).
+    fn record_trial(
+        &mut self,
+        damping: f64,
+        candidate_cost: f64,
+        predicted: f64,
+        alpha: f64,
+        accepted: bool,
+    ) {
+        let (largest_key, largest_step) = longest_block(&self.ne, &self.delta);
+        self.report.trials.push(StepTrial {
+            iteration: self.report.iterations,
+            lambda: damping,
+            cost: self.cost,
+            candidate_cost,
+            predicted_decrease: predicted,
+            gain_ratio: (self.cost - candidate_cost) / predicted,
+            step_norm: norm(&self.delta),
+            step_cosine: cosine(&self.delta, &self.previous_step),
+            step_fraction: alpha,
+            largest_key,
+            largest_step,
+            accepted,
+            seconds: self.start.elapsed().as_secs_f64(),
+        });
+    }
+
+    /// A taken step: λ lowered by its gain ratio `rho`, and the system
+    /// linearized at the candidate if `evaluate` did not already.
+    fn accept(
+        &mut self,
+        alpha: f64,
+        rho: f64,
+        candidate: &[Value],
+        cost_first: bool,
+    ) -> Result<(), SolverError> {
+        self.previous_step.clone_from(&self.delta);
+        self.previous_fraction = alpha;
+        if self.is_lm() {
+            self.lambda.lower(rho);
+        }
+        if cost_first {
+            let t = Instant::now();
+            self.ne.linearize(self.graph, candidate)?;
+            SolveReport::add(&mut self.report.linearize_seconds, t.elapsed());
+        }
+        Ok(())
+    }
+
+    /// A rejected step: the current system back in place of the candidate's.
+    fn reject(&mut self, cost_first: bool) {
+        if !cost_first {
+            std::mem::swap(&mut self.ne.hessian, &mut self.kept.hessian);
+            std::mem::swap(&mut self.ne.gradient, &mut self.kept.gradient);
+            self.ne.cost = self.kept.cost;
+        }
+    }
+
+    /// A system that would not factorize: GN fails, LM raises λ, naming the
+    /// pivot when not even heavy damping makes the system definite.
+    fn after_failed_factorization(
+        &mut self,
+        e: CholeskyError,
+    ) -> Result<Option<Termination>, SolverError> {
+        if !self.is_lm() {
+            return Err(pivot_error(self.graph, &self.ne, e));
+        }
+        self.lambda.raise();
+        if !(self.lambda.value > self.options.max_lambda) {
+            return Ok(None);
+        }
+        let SolverError::NotPositiveDefinite {
+            key,
+            component,
+            kinds,
+        } = pivot_error(self.graph, &self.ne, e)
+        else {
+            return Ok(Some(Termination::NoDecrease));
+        };
+        let lambda = self.lambda.value;
+        Ok(Some(Termination::NumericalFailure {
+            key: key.to_string(),
+            detail: format!("not positive definite even with λ = {lambda:e} (component {component}; factors: {kinds})"),
+        }))
+    }
+
+    /// Raises λ after a rejection, past the values whose step would repeat it.
+    ///
+    /// Raising λ to λ' changes the step by at most (λ' − λ)·‖(H + λD)⁻¹·D·δ‖_D:
+    /// in the eigenbasis of the damped system each component of δ shrinks by
+    /// (λ' − λ)/(μ + λ') ≤ (λ' − λ)/(μ + λ). Far below the spectrum the next
+    /// tries repeat the rejected step (a long first step at tiny λ takes
+    /// several), so λ goes past them without factorizing, one solve with the
+    /// factorization at hand instead. The λ sequence is the schedule's own.
+    fn raise_past_repeats(&mut self) -> Result<Option<Termination>, SolverError> {
+        let rejected_lambda = self.lambda.value;
+        for ((w, d), s) in self
+            .sensitivity
+            .iter_mut()
+            .zip(&self.velocity)
+            .zip(&self.scaling)
+        {
+            *w = s * d;
+        }
+        let t = Instant::now();
+        self.linear
+            .solve_in_place(&self.ne.pattern, &mut self.sensitivity)
+            .map_err(|e| pivot_error(self.graph, &self.ne, e))?;
+        SolveReport::add(&mut self.report.solve_seconds, t.elapsed());
+        let rate = scaled_norm(&self.sensitivity, &self.scaling)
+            / scaled_norm(&self.velocity, &self.scaling);
+        loop {
+            self.lambda.raise();
+            if self.lambda.value > self.options.max_lambda {
+                return Ok(Some(Termination::NoDecrease));
+            }
+            if !((self.lambda.value - rejected_lambda) * rate < SAME_STEP) {
+                return Ok(None);
+            }
+            self.report.skipped_trials += 1;
+        }
+    }
 }
 
 #[cfg(test)]

@@ -12,6 +12,7 @@ pub mod linear;
 pub mod normal_equations;
 pub mod options;
 pub mod report;
+mod step_shortening;
 
 pub use least_squares::{optimize, Solution};
 pub use options::{Damping, LambdaSchedule, LinearSolverKind, Method, SolverOptions};

@@ -6,7 +6,8 @@
 //! the factor's residual) and its robust kernel. Stalk detections keep their frame,
 //! camera and box, so metrics such as the re-projection error can be computed from
 //! the file alone. Records are plain data: ablations filter them, the paper's
-//! initializer reads them, and [`GraphFile::to_graph`] turns them into factors.
+//! initializer reads them, and [`GraphFile::to_graph`] turns them into factors
+//! ([`super::record_factor`] knows which factor each record becomes).
 //!
 //! Version history: 1 — first release.
 
@@ -19,14 +20,9 @@ use serde::{Deserialize, Serialize};
 use super::versioned::{parse_versioned, read_versioned, VersionedError};
 use super::PoseRecord;
 use crate::geo::GeoOrigin;
-use crate::graph::factors::{
-    BetweenSE3, CornLineFactor, GnssFactor, GravityFactor, GroundPlaneFactor, ParallelPlanesFactor,
-    PerpendicularPlanesFactor, Pinhole, PlaneDistanceFactor, PointOnPlaneFactor, PriorSE3,
-    ScalarPriorFactor, ScaledBetweenSE3, StalkDetectionFactor, WithExtrinsic,
-};
+use super::record_factor;
 use crate::graph::{
-    Camera, Factor, FactorGraph, FactorKind, Key, NoiseModel, Plane3, RobustKernel, TypedKey,
-    Unit3, Value, Values, SE3,
+    Camera, FactorGraph, FactorKind, Key, NoiseModel, Plane3, RobustKernel, Unit3, Value, Values,
 };
 
 pub const GRAPH_FORMAT: &str = "rowslam-graph";
@@ -330,9 +326,8 @@ impl GraphFile {
             if selection.disabled.contains(&kind) {
                 continue;
             }
-            let factor = self
-                .factor(record)
-                .map_err(|what| self.invalid(format!("factor {i} ({kind}): {what}")))?;
+            let factor = record_factor::factor(&self.cameras, record)
+                .map_err(|e| self.invalid(format!("factor {i} ({kind}): {e}")))?;
             let noise = NoiseModel::diagonal(&record.sigmas)
                 .map_err(|e| self.invalid(format!("factor {i} ({kind}): {e}")))?;
             let mut kernel = match &record.kernel {
@@ -355,225 +350,6 @@ impl GraphFile {
             graph.add_boxed(factor, noise, kernel, kind);
         }
         Ok(graph)
-    }
-
-    fn camera(&self, index: usize) -> Result<(SE3, Pinhole), String> {
-        let camera = self.cameras.get(index).ok_or_else(|| {
-            format!(
-                "camera {index} does not exist ({} cameras)",
-                self.cameras.len()
-            )
-        })?;
-        let pose = camera
-            .body_from_camera()
-            .ok_or_else(|| format!("camera '{}' has a bad body_from_camera", camera.name))?;
-        let k = camera.intrinsics;
-        if !k.is_valid() {
-            return Err(format!("camera '{}' has bad intrinsics", camera.name));
-        }
-        Ok((
-            pose,
-            Pinhole {
-                fx: k.fx,
-                fy: k.fy,
-                cx: k.cx,
-                cy: k.cy,
-            },
-        ))
-    }
-
-    /// Builds the factor of one record, checking its keys' count and letters. A
-    /// camera factor whose second key is an `e` key refines that camera's mounting:
-    /// it is built with an identity extrinsic and wrapped in [`WithExtrinsic`].
-    fn factor(&self, record: &FactorRecord) -> Result<Box<dyn Factor>, String> {
-        let mut keys: Vec<Key> = record
-            .keys
-            .iter()
-            .map(|k| Key::parse(k).ok_or_else(|| format!("bad key '{k}'")))
-            .collect::<Result<_, _>>()?;
-        let is_camera = matches!(
-            record.measurement,
-            Measurement::GroundPlane { .. }
-                | Measurement::CornLine { .. }
-                | Measurement::StalkDetection { .. }
-                | Measurement::PlaneDistance { .. }
-        );
-        let extrinsic =
-            (is_camera && keys.len() > 2 && keys[1].letter() == 'e').then(|| keys.remove(1));
-        let want = |letters: &str| -> Result<(), String> {
-            let got: String = keys.iter().map(|k| k.letter()).collect();
-            // '*' = a plane (g or p).
-            let ok = got.len() == letters.len()
-                && got
-                    .chars()
-                    .zip(letters.chars())
-                    .all(|(g, w)| g == w || (w == '*' && (g == 'g' || g == 'p')));
-            if ok {
-                Ok(())
-            } else {
-                Err(format!(
-                    "keys {:?} do not fit (expected letters '{letters}', '*' = g or p)",
-                    record.keys
-                ))
-            }
-        };
-        let finite = |v: &[f64]| {
-            if v.iter().all(|x| x.is_finite()) {
-                Ok(())
-            } else {
-                Err("a number is not finite".to_string())
-            }
-        };
-        let pose = |k: Key| TypedKey::<SE3>::from_key(k);
-        let plane = |k: Key| TypedKey::<Plane3>::from_key(k);
-        let point = |k: Key| TypedKey::<Vector3<f64>>::from_key(k);
-        // With a refined extrinsic the factor sees world_from_camera directly.
-        let mounting = |camera: usize| -> Result<(SE3, Pinhole), String> {
-            let (body_from_camera, k) = self.camera(camera)?;
-            Ok((
-                if extrinsic.is_some() {
-                    SE3::identity()
-                } else {
-                    body_from_camera
-                },
-                k,
-            ))
-        };
-        let factor: Box<dyn Factor> = match &record.measurement {
-            Measurement::Between { relative } => {
-                let z = relative.to_se3().ok_or("bad relative pose")?;
-                if keys.len() == 3 {
-                    want("xxk")?;
-                    Box::new(ScaledBetweenSE3::new(
-                        pose(keys[0]),
-                        pose(keys[1]),
-                        keys[2],
-                        z,
-                    ))
-                } else {
-                    want("xx")?;
-                    Box::new(BetweenSE3::new(pose(keys[0]), pose(keys[1]), z))
-                }
-            }
-            Measurement::ScalarPrior { value } => {
-                want("k")?;
-                finite(&[*value])?;
-                Box::new(ScalarPriorFactor::new(keys[0], *value))
-            }
-            Measurement::PosePrior { pose: p } => {
-                want("x").or_else(|_| want("e"))?;
-                Box::new(PriorSE3::new(
-                    pose(keys[0]),
-                    p.to_se3().ok_or("bad prior pose")?,
-                ))
-            }
-            Measurement::GroundPlane { camera, normal, d } => {
-                want("xg")?;
-                finite(&[*d])?;
-                let (body_from_camera, _) = mounting(*camera)?;
-                let raw = Vector3::from(*normal);
-                let n = Unit3::new(raw).ok_or("normal is zero or not finite")?;
-                // n·p + d = 0 with a non-unit n: d scales with it.
-                Box::new(GroundPlaneFactor::new(
-                    pose(keys[0]),
-                    plane(keys[1]),
-                    body_from_camera,
-                    n,
-                    *d / raw.norm(),
-                ))
-            }
-            Measurement::CornLine { camera, direction } => {
-                want("xp")?;
-                let (body_from_camera, _) = mounting(*camera)?;
-                let v = Unit3::new(Vector3::from(*direction))
-                    .ok_or("direction is zero or not finite")?;
-                Box::new(CornLineFactor::new(
-                    pose(keys[0]),
-                    plane(keys[1]),
-                    body_from_camera,
-                    v,
-                ))
-            }
-            Measurement::StalkDetection {
-                camera,
-                bbox,
-                centre_u,
-                ..
-            } => {
-                want("xsg")?;
-                finite(bbox)?;
-                if let Some(u) = centre_u {
-                    finite(&[*u])?;
-                }
-                let (body_from_camera, k) = mounting(*camera)?;
-                let centre = crate::graph::camera::detection_point(bbox, *centre_u);
-                Box::new(StalkDetectionFactor::new(
-                    pose(keys[0]),
-                    point(keys[1]),
-                    plane(keys[2]),
-                    body_from_camera,
-                    k,
-                    centre,
-                ))
-            }
-            Measurement::PointOnPlane => {
-                want("s*")?;
-                Box::new(PointOnPlaneFactor::new(point(keys[0]), plane(keys[1])))
-            }
-            Measurement::Perpendicular => {
-                want("**")?;
-                Box::new(PerpendicularPlanesFactor::new(
-                    plane(keys[0]),
-                    plane(keys[1]),
-                ))
-            }
-            Measurement::ParallelPlanes { reference, offset } => {
-                want("**")?;
-                finite(reference)?;
-                finite(&[*offset])?;
-                Box::new(ParallelPlanesFactor::new(
-                    plane(keys[0]),
-                    plane(keys[1]),
-                    Vector3::from(*reference),
-                    *offset,
-                ))
-            }
-            Measurement::PlaneDistance {
-                camera, distance, ..
-            } => {
-                want("xp")?;
-                finite(&[*distance])?;
-                let (body_from_camera, _) = mounting(*camera)?;
-                Box::new(PlaneDistanceFactor::new(
-                    pose(keys[0]),
-                    plane(keys[1]),
-                    body_from_camera,
-                    *distance,
-                ))
-            }
-            Measurement::Gnss {
-                lever_arm,
-                position,
-            } => {
-                want("x")?;
-                finite(lever_arm)?;
-                finite(position)?;
-                Box::new(GnssFactor::new(
-                    pose(keys[0]),
-                    Vector3::from(*lever_arm),
-                    Vector3::from(*position),
-                ))
-            }
-            Measurement::Gravity { up } => {
-                want("x")?;
-                let up = Unit3::new(Vector3::from(*up)).ok_or("up is zero or not finite")?;
-                Box::new(GravityFactor::new(pose(keys[0]), up))
-            }
-        };
-        Ok(match extrinsic {
-            Some(e) => Box::new(WithExtrinsic::new(factor, e)),
-            None => factor,
-        })
     }
 
     /// Checks everything `to_graph` and `values` would, naming the file.

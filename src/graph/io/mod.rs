@@ -1,9 +1,11 @@
-//! File formats: g2o pose graphs, the graph file, versioned JSON files.
+//! File formats: the graph file ([`GraphFile`], its records turned into factors
+//! by [`record_factor`]), g2o pose graphs, BAL problems, versioned JSON files.
 
 pub mod bal;
 pub mod g2o;
 pub mod graph_file;
 pub mod pose_record;
+pub mod record_factor;
 pub mod versioned;
 
 pub use graph_file::{FactorRecord, GraphFile, GraphFileError, GraphSelection, Measurement};

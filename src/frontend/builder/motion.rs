@@ -1,0 +1,120 @@
+//! Stages 2 and 4: the factors on the trajectory alone. The first-pose prior,
+//! the odometry with its optional scale variable `k0`, and the plane segment of
+//! each keyframe along the chain; then the absolute fixes, GNSS and gravity.
+
+use super::{BuildError, BuilderOptions, ODOMETRY_SCALE};
+use crate::frontend::initializer::{self, InitError};
+use crate::frontend::observations::Measurements;
+use crate::graph::io::{GraphFile, Measurement};
+use crate::graph::key::X;
+use crate::graph::{FactorKind, Value, SE3};
+
+/// Most plane segments a run may have (keeps every plane key far inside its range).
+const MAX_SEGMENTS: f64 = 1e6;
+
+fn x(i: usize) -> crate::graph::Key {
+    X(i as u64).key()
+}
+
+/// The prior and odometry records; returns the odometry chain's poses and each
+/// keyframe's segment.
+pub(super) fn add_odometry(
+    file: &mut GraphFile,
+    m: &Measurements,
+    options: &BuilderOptions,
+) -> Result<(Vec<SE3>, Vec<u64>), BuildError> {
+    file.add(
+        FactorKind::PosePrior,
+        &[x(0)],
+        Measurement::PosePrior {
+            pose: m.first_pose.world_from_body,
+        },
+        m.first_pose.sigmas.to_vec(),
+        None,
+    );
+    let scale = ODOMETRY_SCALE.key();
+    for o in &m.odometry {
+        let keys = match options.odometry_scale_sigma {
+            Some(_) => vec![x(o.from), x(o.to), scale],
+            None => vec![x(o.from), x(o.to)],
+        };
+        file.add(
+            FactorKind::Odometry,
+            &keys,
+            Measurement::Between {
+                relative: o.relative,
+            },
+            o.sigmas.to_vec(),
+            None,
+        );
+    }
+    if let Some(sigma) = options.odometry_scale_sigma {
+        file.add(
+            FactorKind::OdometryScale,
+            &[scale],
+            Measurement::ScalarPrior { value: 0.0 },
+            vec![sigma],
+            None,
+        );
+        file.insert(scale, &Value::Scalar(0.0));
+    }
+    // The same chain `--config paper` starts from, read back from the records.
+    let chain = initializer::odometry_poses(file)?;
+    let poses: Vec<SE3> = (0..m.keyframe_stamps.len())
+        .map(|i| chain.get(&x(i)).copied().ok_or(InitError::Unreached(x(i))))
+        .collect::<Result<_, _>>()?;
+    let segment = segments(&poses, options.segment_m)?;
+    Ok((poses, segment))
+}
+
+/// Segment of each keyframe: path length along the odometry chain / segment_m.
+fn segments(poses: &[SE3], segment_m: f64) -> Result<Vec<u64>, BuildError> {
+    let mut length = 0.0;
+    let mut out = Vec::with_capacity(poses.len());
+    for (i, x) in poses.iter().enumerate() {
+        if i > 0 {
+            length += (x.translation - poses[i - 1].translation).norm();
+        }
+        let k = if segment_m.is_finite() {
+            (length / segment_m).floor()
+        } else {
+            0.0
+        };
+        if !(k < MAX_SEGMENTS) {
+            return Err(BuildError::BadOptions(format!(
+                "segment length {segment_m} m cuts the {length:.1} m path into more than {MAX_SEGMENTS} segments"
+            )));
+        }
+        out.push(k as u64);
+    }
+    Ok(out)
+}
+
+/// A `gnss` record per fix and, when `options.gravity`, a `gravity` record per
+/// accelerometer window.
+pub(super) fn add_gnss_and_gravity(file: &mut GraphFile, m: &Measurements, options: &BuilderOptions) {
+    for g in &m.gnss {
+        let meas = Measurement::Gnss {
+            lever_arm: [0.0; 3],
+            position: g.position.into(),
+        };
+        file.add(
+            FactorKind::Gnss,
+            &[x(g.keyframe)],
+            meas,
+            vec![g.sigma; 3],
+            None,
+        );
+    }
+    if options.gravity {
+        for o in &m.gravity {
+            file.add(
+                FactorKind::Gravity,
+                &[x(o.keyframe)],
+                Measurement::Gravity { up: o.up.into() },
+                vec![o.sigma; 2],
+                None,
+            );
+        }
+    }
+}
