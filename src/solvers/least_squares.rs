@@ -384,7 +384,11 @@ impl<'a> Minimizer<'a> {
         let mut candidate = self.ne.retract(&self.state, &self.delta);
         // The landmarks' own decrease counts as predicted: the joint model
         // did not promise it, and the gain ratio must not credit it to λ.
-        if let Some(pass) = self.inner.as_mut().map(|i| i.run(self.graph, &mut candidate)) {
+        if let Some(pass) = self
+            .inner
+            .as_mut()
+            .map(|i| i.run(self.graph, &mut candidate))
+        {
             predicted += pass.before - pass.after;
         }
         let candidate_cost = self.evaluate(&candidate, cost_first)?;
@@ -462,7 +466,9 @@ impl<'a> Minimizer<'a> {
             std::mem::swap(&mut self.ne.hessian, &mut self.kept.hessian);
             std::mem::swap(&mut self.ne.gradient, &mut self.kept.gradient);
             self.kept.cost = self.cost;
-            self.ne.linearize(self.graph, candidate).map(|()| self.ne.cost)
+            self.ne
+                .linearize(self.graph, candidate)
+                .map(|()| self.ne.cost)
         };
         match evaluated {
             Ok(c) if c.is_finite() => Ok(c),

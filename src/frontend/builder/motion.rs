@@ -92,7 +92,11 @@ fn segments(poses: &[SE3], segment_m: f64) -> Result<Vec<u64>, BuildError> {
 
 /// A `gnss` record per fix and, when `options.gravity`, a `gravity` record per
 /// accelerometer window.
-pub(super) fn add_gnss_and_gravity(file: &mut GraphFile, m: &Measurements, options: &BuilderOptions) {
+pub(super) fn add_gnss_and_gravity(
+    file: &mut GraphFile,
+    m: &Measurements,
+    options: &BuilderOptions,
+) {
     for g in &m.gnss {
         let meas = Measurement::Gnss {
             lever_arm: [0.0; 3],

@@ -11,7 +11,9 @@ use super::{corn_key, BuildError, BuildReport, BuilderOptions, SfmEstimator};
 use crate::frontend::convex_distance::{solve_segments, ConvexOptions, DistanceRow};
 use crate::frontend::initializer;
 use crate::frontend::observations::{FrameMatches, Measurements};
-use crate::frontend::sfm_distance::{estimate_plane_distance, linearized_rows, SfmError, SfmOptions};
+use crate::frontend::sfm_distance::{
+    estimate_plane_distance, linearized_rows, SfmError, SfmOptions,
+};
 use crate::graph::io::{GraphFile, Measurement};
 use crate::graph::key::X;
 use crate::graph::{FactorKind, SE3};
@@ -154,9 +156,11 @@ fn segment_sums(
     let mut sums: BTreeMap<(usize, u64), SegmentSums> = BTreeMap::new();
     for (f, g) in m.matches.iter().zip(geometries) {
         if let Some((n, world_from_a, _)) = g {
-            let e = sums
-                .entry((f.camera, segment[f.frame_a]))
-                .or_insert((Vector3::zeros(), Vector3::zeros(), 0.0));
+            let e = sums.entry((f.camera, segment[f.frame_a])).or_insert((
+                Vector3::zeros(),
+                Vector3::zeros(),
+                0.0,
+            ));
             e.0 += n;
             e.1 += world_from_a.translation;
             e.2 += 1.0;

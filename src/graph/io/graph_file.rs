@@ -17,10 +17,10 @@ use std::path::Path;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use super::record_factor;
 use super::versioned::{parse_versioned, read_versioned, VersionedError};
 use super::PoseRecord;
 use crate::geo::GeoOrigin;
-use super::record_factor;
 use crate::graph::{
     Camera, FactorGraph, FactorKind, Key, NoiseModel, Plane3, RobustKernel, Unit3, Value, Values,
 };

@@ -90,7 +90,8 @@ impl<'a> RecordKeys<'a> {
     }
 
     fn corn(&mut self) -> Result<TypedKey<Plane3>, RecordError> {
-        self.take(&['p'], "a corn plane (p)").map(TypedKey::from_key)
+        self.take(&['p'], "a corn plane (p)")
+            .map(TypedKey::from_key)
     }
 
     fn plane(&mut self) -> Result<TypedKey<Plane3>, RecordError> {
@@ -192,10 +193,9 @@ pub fn factor(cameras: &[Camera], record: &FactorRecord) -> Result<Box<dyn Facto
         Measurement::PointOnPlane => {
             Box::new(PointOnPlaneFactor::new(keys.stalk()?, keys.plane()?))
         }
-        Measurement::Perpendicular => Box::new(PerpendicularPlanesFactor::new(
-            keys.plane()?,
-            keys.plane()?,
-        )),
+        Measurement::Perpendicular => {
+            Box::new(PerpendicularPlanesFactor::new(keys.plane()?, keys.plane()?))
+        }
         Measurement::ParallelPlanes { reference, offset } => {
             let (a, b) = (keys.plane()?, keys.plane()?);
             finite(reference)?;
@@ -223,7 +223,9 @@ fn motion_factor(
 ) -> Result<Box<dyn Factor>, RecordError> {
     Ok(match measurement {
         Measurement::Between { relative } => {
-            let z = relative.to_se3().ok_or(RecordError::BadPose("relative pose"))?;
+            let z = relative
+                .to_se3()
+                .ok_or(RecordError::BadPose("relative pose"))?;
             let (from, to) = (keys.pose()?, keys.pose()?);
             if keys.keys.len() == 3 {
                 Box::new(ScaledBetweenSE3::new(from, to, keys.scalar()?, z))
@@ -277,7 +279,13 @@ fn camera_factor(
             let n = unit(normal, "normal")?;
             // n·p + d = 0 with a non-unit n: d scales with it.
             let scale = Vector3::from(*normal).norm();
-            Box::new(GroundPlaneFactor::new(x, g, body_from_camera, n, *d / scale))
+            Box::new(GroundPlaneFactor::new(
+                x,
+                g,
+                body_from_camera,
+                n,
+                *d / scale,
+            ))
         }
         Measurement::CornLine { camera, direction } => {
             let (x, p) = (keys.pose()?, keys.corn()?);
