@@ -1,11 +1,12 @@
 //! The corn-row commands `simulate`, `eval` and `ablate` (`optimize` has its own module).
 
-use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 
+use crate::eval::ablation::ablation_rows;
+use crate::eval::table::{csv, markdown, Row};
 use crate::eval::tum::{self, TumTrajectory};
 use crate::eval::{evaluate, Metrics, StalkError};
 use crate::frontend::builder::{BuilderOptions, SfmEstimator};
@@ -13,7 +14,7 @@ use crate::frontend::convex_distance::{ConvexOptions, DataTerm};
 use crate::frontend::cut_boxes::CutBoxes;
 use crate::graph::io::{GraphFile, GraphSelection};
 use crate::graph::{FactorKind, RobustKernel};
-use crate::mapping::{parse_kinds, run, Config, MapResult};
+use crate::mapping::{parse_kinds, Config, MapResult};
 use crate::run_folder::RunFolder;
 use crate::sim::recording::{self, RecordOptions};
 use crate::sim::{Scenario, Truth};
@@ -446,123 +447,6 @@ fn stalks_csv(results: &[(PathBuf, Vec<StalkError>)]) -> String {
         }
     }
     out
-}
-
-/// One row of an ablation table.
-pub struct Row {
-    pub name: String,
-    pub metrics: Result<Metrics, String>,
-}
-
-const COLUMNS: [&str; 12] = [
-    "eps1_cm",
-    "eps2_px",
-    "eps2_u_px",
-    "abs_mean_cm",
-    "abs_rmse_cm",
-    "recall",
-    "precision",
-    "duplicates",
-    "count_error",
-    "ate_m",
-    "solve_seconds",
-    "eps1_pairs",
-];
-
-fn cells(m: &Metrics) -> [String; 12] {
-    let f = |v: f64, d: usize| {
-        if v.is_finite() {
-            format!("{v:.d$}")
-        } else {
-            "–".into()
-        }
-    };
-    [
-        f(m.eps1_cm, 2),
-        f(m.eps2_px, 2),
-        f(m.eps2_u_px, 2),
-        f(m.abs_mean_cm, 2),
-        f(m.abs_rmse_cm, 2),
-        f(m.recall, 3),
-        f(m.precision, 3),
-        f(m.duplicates, 3),
-        f(m.count_error, 3),
-        f(m.ate_m, 3),
-        f(m.solve_seconds, 3),
-        m.eps1_pairs.to_string(),
-    ]
-}
-
-pub fn markdown(rows: &[Row]) -> String {
-    let mut out = format!(
-        "| configuration | {} |\n|---|{}\n",
-        COLUMNS.join(" | "),
-        "---:|".repeat(COLUMNS.len())
-    );
-    for r in rows {
-        match &r.metrics {
-            Ok(m) => out += &format!("| {} | {} |\n", r.name, cells(m).join(" | ")),
-            Err(e) => out += &format!("| {} | failed: {} |\n", r.name, e.replace('|', "/")),
-        }
-    }
-    out
-}
-
-pub fn csv(rows: &[Row]) -> String {
-    let mut out = format!("configuration,{},error\n", COLUMNS.join(","));
-    for r in rows {
-        match &r.metrics {
-            Ok(m) => out += &format!("{},{},\n", r.name, cells(m).join(",").replace('–', "")),
-            Err(e) => {
-                out += &format!(
-                    "{},{}\"{}\"\n",
-                    r.name,
-                    ",".repeat(COLUMNS.len()),
-                    e.replace('"', "'")
-                )
-            }
-        }
-    }
-    out
-}
-
-/// The ablation: paper, joint, and joint without each kind present in the graph.
-pub fn ablation_rows(
-    file: &GraphFile,
-    name: &str,
-    truth: &Truth,
-    kernels: &GraphSelection,
-) -> Vec<Row> {
-    let present: BTreeSet<FactorKind> = file
-        .factors
-        .iter()
-        .filter_map(|r| FactorKind::from_name(&r.kind))
-        .collect();
-    let mut configs: Vec<(String, Config, GraphSelection)> = vec![
-        ("paper".into(), Config::Paper, GraphSelection::default()),
-        ("joint".into(), Config::Joint, kernels.clone()),
-    ];
-    for kind in present {
-        let mut s = kernels.clone();
-        s.disabled.insert(kind);
-        configs.push((format!("joint − {}", kind.name()), Config::Joint, s));
-    }
-    configs
-        .into_iter()
-        .map(|(row, config, selection)| {
-            let metrics = run(
-                file,
-                name,
-                config,
-                &selection,
-                &crate::mapping::joint_solver_options(),
-                false,
-            )
-            .map_err(|e| e.to_string())
-            .and_then(|map| evaluate(&map, file, truth).map_err(|e| e.to_string()));
-            Row { name: row, metrics }
-        })
-        .collect()
 }
 
 pub fn ablate_command(args: AblateArgs) -> anyhow::Result<()> {

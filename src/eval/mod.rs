@@ -9,7 +9,9 @@
 //! error), absolute horizontal error (cm, no alignment), recall, precision,
 //! duplicates, count error and ATE (m, with and without SE(3) Umeyama alignment).
 
+pub mod ablation;
 pub mod alignment;
+pub mod table;
 pub mod tum;
 
 use std::collections::BTreeMap;
