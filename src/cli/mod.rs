@@ -79,3 +79,33 @@ pub fn main() -> ExitCode {
         }
     }
 }
+
+/// Every leaf command (`simulate`, `g2o solve`, ...) with its long flags, read
+/// from the parser itself: what `docs/cli.md` documents, section by section.
+pub fn command_flags() -> Vec<(String, Vec<String>)> {
+    fn walk(command: &clap::Command, path: &str, out: &mut Vec<(String, Vec<String>)>) {
+        let subcommands: Vec<&clap::Command> = command
+            .get_subcommands()
+            .filter(|c| c.get_name() != "help")
+            .collect();
+        if subcommands.is_empty() {
+            let flags = command
+                .get_arguments()
+                .filter_map(|a| a.get_long())
+                .filter(|long| !matches!(*long, "help" | "version"))
+                .map(str::to_string)
+                .collect();
+            out.push((path.to_string(), flags));
+        }
+        for sub in subcommands {
+            let path = match path {
+                "" => sub.get_name().to_string(),
+                _ => format!("{path} {}", sub.get_name()),
+            };
+            walk(sub, &path, out);
+        }
+    }
+    let mut out = Vec::new();
+    walk(&<Cli as clap::CommandFactory>::command(), "", &mut out);
+    out
+}
