@@ -7,10 +7,10 @@
 use nalgebra::Vector3;
 use rowslam::eval::{evaluate, Metrics};
 use rowslam::frontend::builder::{BuildError, BuilderOptions};
-use rowslam::mapping::build_graph;
 use rowslam::frontend::cut_boxes::CutBoxes;
 use rowslam::frontend::initializer::InitError;
 use rowslam::graph::io::{GraphFile, GraphSelection, Measurement};
+use rowslam::mapping::build_graph;
 use rowslam::mapping::{run, Config, MapResult};
 use rowslam::sim::{simulate, Scenario, SimulatedRun};
 use rowslam::solvers::SolverOptions;

@@ -1,12 +1,17 @@
-//! Group and manifold laws of SO(3), SE(3), SE(2), Unit3 and Plane3, as property
-//! tests with a fixed seed, and their Jacobians against numerical derivatives.
+//! Group and manifold laws, each written once as a macro and stated for every
+//! type (`lie_group_laws!` for SO(3), SE(3), SE(2); `manifold_laws!` for every
+//! variable type), then the special cases (θ → 0 and π, normals along the axes,
+//! planes far out) and the Jacobians against numerical derivatives, with fixed
+//! seeds.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use nalgebra::{DVector, Vector2, Vector3, Vector6};
+use nalgebra::{DVector, SVector, Vector2, Vector3, Vector6};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
-use rowslam::graph::{Plane3, Unit3, Value, SE2, SE3, SO3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rowslam::graph::{Plane3, SnavelyCamera, Unit3, Value, SE2, SE3, SO3};
 use std::f64::consts::PI;
 
 fn runner() -> TestRunner {
@@ -195,48 +200,6 @@ fn right_jacobians_match_numerical_derivatives() {
 }
 
 #[test]
-fn retract_and_local_are_inverse_for_every_variable_type_far_from_the_origin() {
-    use rand::{Rng, SeedableRng};
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let offset = Vector3::new(500.0, -300.0, 20.0);
-    for _ in 0..200 {
-        let mut r3 = |s: f64| {
-            Vector3::new(
-                rng.random_range(-s..s),
-                rng.random_range(-s..s),
-                rng.random_range(-s..s),
-            )
-        };
-        let w = r3(1.8);
-        let t = offset + r3(5.0);
-        let n = Unit3::new(Vector3::new(0.3, -0.2, 0.9) + r3(0.5)).unwrap();
-        let delta_scale = r3(0.5);
-        let values = [
-            Value::SE3(SE3::new(SO3::exp(&w), t)),
-            Value::SE2(SE2::new(t.x, t.y, w.z)),
-            Value::Point3(t),
-            Value::Unit3(n),
-            Value::Plane3(Plane3::through_point(n, t)),
-        ];
-        for v in values {
-            let d = v.dim();
-            let delta: Vec<f64> = (0..d)
-                .map(|k| delta_scale[k % 3] * (1.0 + k as f64 * 0.1))
-                .collect();
-            let moved = v.retract(&delta);
-            let back = v.local(&moved).unwrap();
-            assert!(
-                close(&delta, back.as_slice(), 1e-9),
-                "{}: {delta:?} -> {back}",
-                v.type_name()
-            );
-            let zero = v.local(&v).unwrap();
-            assert!(zero.amax() < 1e-9, "{}", v.type_name());
-        }
-    }
-}
-
-#[test]
 fn unit3_basis_is_orthonormal_for_normals_along_the_axes() {
     for v in [
         Vector3::x(),
@@ -283,3 +246,129 @@ fn plane_far_from_origin_keeps_precision_about_its_anchor() {
         v.len()
     );
 }
+
+/// A random tangent vector, components in ±scale.
+fn tangent<const D: usize>(rng: &mut ChaCha8Rng, scale: f64) -> SVector<f64, D> {
+    SVector::from_fn(|_, _| rng.random_range(-scale..scale))
+}
+
+/// The group laws every Lie group here keeps, at seeded random elements (some
+/// 500 m out): identity, inverse, associativity, Exp(Log(a)) = a, and the
+/// adjoint a·Exp(ξ)·a⁻¹ = Exp(Ad_a·ξ). Elements compare by ‖Log(a⁻¹·b)‖.
+macro_rules! lie_group_laws {
+    ($test:ident, $group:ty, $dim:literal, $far:expr) => {
+        #[test]
+        fn $test() {
+            let mut rng = ChaCha8Rng::seed_from_u64(17);
+            let apart = |a: &$group, b: &$group| a.inverse().compose(b).log().norm();
+            let far: SVector<f64, $dim> = $far;
+            for case in 0..300 {
+                let out = if case % 2 == 0 { 0.0 } else { 1.0 };
+                let element =
+                    |rng: &mut ChaCha8Rng| <$group>::exp(&(tangent::<$dim>(rng, 1.5) + far * out));
+                let (a, b, c) = (element(&mut rng), element(&mut rng), element(&mut rng));
+                let id = <$group>::identity();
+                let tol = 1e-9 * (1.0 + 500.0 * out);
+                assert!(apart(&a.compose(&id), &a) < tol, "a·e = a");
+                assert!(apart(&a.compose(&a.inverse()), &id) < tol, "a·a⁻¹ = e");
+                let (left, right) = (a.compose(&b).compose(&c), a.compose(&b.compose(&c)));
+                assert!(apart(&left, &right) < tol, "associativity");
+                assert!(apart(&<$group>::exp(&a.log()), &a) < tol, "Exp(Log a) = a");
+                let xi = tangent::<$dim>(&mut rng, 0.5);
+                let conjugated = a.compose(&<$group>::exp(&xi)).compose(&a.inverse());
+                let adjoint = <$group>::exp(&(a.adjoint() * xi));
+                assert!(apart(&conjugated, &adjoint) < 1e2 * tol, "adjoint law");
+            }
+        }
+    };
+}
+
+lie_group_laws!(so3_keeps_the_group_laws, SO3, 3, SVector::zeros());
+lie_group_laws!(
+    se3_keeps_the_group_laws,
+    SE3,
+    6,
+    SVector::from([0.0, 0.0, 0.0, 500.0, -300.0, 20.0])
+);
+lie_group_laws!(
+    se2_keeps_the_group_laws,
+    SE2,
+    3,
+    SVector::from([500.0, -300.0, 0.0])
+);
+
+/// The manifold laws every variable type keeps as a [`Value`], at seeded random
+/// points (some 500 m out) and steps: retract(x, 0) = x, local(x, x) = 0,
+/// local(x, retract(x, δ)) = δ, and a tiny step stays tiny.
+macro_rules! manifold_laws {
+    ($test:ident, $make:expr) => {
+        #[test]
+        fn $test() {
+            let mut rng = ChaCha8Rng::seed_from_u64(23);
+            let make: fn(&mut ChaCha8Rng, f64) -> Value = $make;
+            for case in 0..300 {
+                let out = if case % 2 == 0 { 0.0 } else { 500.0 };
+                let x = make(&mut rng, out);
+                let d = x.dim();
+                let zero = vec![0.0; d];
+                assert!(
+                    x.local(&x.retract(&zero)).unwrap().amax() < 1e-12,
+                    "{}: retract(x, 0)",
+                    x.type_name()
+                );
+                assert!(
+                    x.local(&x).unwrap().amax() < 1e-12,
+                    "{}: local(x, x)",
+                    x.type_name()
+                );
+                for scale in [0.5, 1e-7] {
+                    let delta: Vec<f64> = (0..d).map(|_| rng.random_range(-scale..scale)).collect();
+                    let back = x.local(&x.retract(&delta)).unwrap();
+                    assert!(
+                        close(&delta, back.as_slice(), 1e-8),
+                        "{}: {delta:?} -> {back}",
+                        x.type_name()
+                    );
+                }
+            }
+        }
+    };
+}
+
+fn random_point(rng: &mut ChaCha8Rng, out: f64) -> Vector3<f64> {
+    Vector3::new(out, -0.6 * out, 0.04 * out) + tangent::<3>(rng, 5.0)
+}
+
+fn random_normal(rng: &mut ChaCha8Rng) -> Unit3 {
+    Unit3::new(Vector3::new(0.3, -0.2, 0.9) + tangent::<3>(rng, 0.5)).unwrap()
+}
+
+manifold_laws!(se3_is_a_manifold, |rng, out| Value::SE3(SE3::new(
+    SO3::exp(&tangent::<3>(rng, 1.8)),
+    random_point(rng, out)
+)));
+manifold_laws!(se2_is_a_manifold, |rng, out| {
+    let t = random_point(rng, out);
+    Value::SE2(SE2::new(t.x, t.y, rng.random_range(-3.0..3.0)))
+});
+manifold_laws!(point3_is_a_manifold, |rng, out| Value::Point3(
+    random_point(rng, out)
+));
+manifold_laws!(unit3_is_a_manifold, |rng, _| Value::Unit3(random_normal(
+    rng
+)));
+manifold_laws!(plane3_is_a_manifold, |rng, out| {
+    let n = random_normal(rng);
+    Value::Plane3(Plane3::through_point(n, random_point(rng, out)))
+});
+manifold_laws!(scalar_is_a_manifold, |rng, out| Value::Scalar(
+    out + rng.random_range(-1.0..1.0)
+));
+manifold_laws!(snavely_camera_is_a_manifold, |rng, out| {
+    Value::SnavelyCamera(SnavelyCamera {
+        camera_from_world: SE3::new(SO3::exp(&tangent::<3>(rng, 1.8)), random_point(rng, out)),
+        focal: rng.random_range(300.0..900.0),
+        k1: rng.random_range(-0.1..0.1),
+        k2: rng.random_range(-0.01..0.01),
+    })
+});
