@@ -1,7 +1,28 @@
-//! rowslam: semantic SLAM for corn stalks under the canopy.
+//! rowslam: semantic SLAM for corn stalks under the canopy, after ROW-SLAM
+//! (Yuan, Hong, Sattar, Isler, ICRA 2022; arXiv 2109.07134), with a factor-graph backend.
 //!
-//! - [`graph`]: keys, Lie groups, variables, factors, noise models and file formats.
-//! - [`solvers`]: sparse Gauss-Newton / Levenberg-Marquardt on faer.
+//! The data flow, one module per stage (ARCHITECTURE.md draws it):
+//!
+//! - [`sim`]: a simulated field run ([`sim::simulate`]) and its rendered ROS 2
+//!   bag ([`sim::recording::record`]), with the truth beside them.
+//! - [`frontend`]: a run's measurements become factor records
+//!   ([`frontend::builder::build_factors`]); the paper's estimator
+//!   ([`frontend::initializer`]) gives the initial values.
+//! - [`graph`]: keys, Lie groups, variables, factors ([`graph::FactorGraph`])
+//!   and the file formats ([`graph::io`]: the graph file, g2o, BAL).
+//! - [`solvers`]: sparse Gauss-Newton / Levenberg-Marquardt on faer
+//!   ([`solvers::optimize`]), Schur complement, covariances.
+//! - [`mapping`]: from measurements to a solved map ([`mapping::build_graph`],
+//!   then [`mapping::run`] with the `paper` or `joint` configuration) and the
+//!   result file.
+//! - [`eval`]: the metrics against truth ([`eval::evaluate`]) and the ablation
+//!   table ([`eval::ablation`]).
+//! - [`export`]: maps out to rerun, CSV, GeoJSON and TUM; [`plots`]: PNG charts.
+//! - [`bag`]: reading and writing ROS 2 bags ([`bag::Bag::open`], CDR messages).
+//! - [`geo`]: the field's local ENU frame on WGS84; [`run_folder`]: a simulated
+//!   run's folder; [`cli`]: the `rowslam` command line.
+//!
+//! A pose graph from scratch:
 //!
 //! ```
 //! use rowslam::graph::{factors::{BetweenSE2, PriorSE2}, key::x2, FactorGraph, FactorKind, NoiseModel, Values, SE2};
