@@ -6,14 +6,18 @@
 //! ```sh
 //! cargo bench --bench long_row                          # seed 1
 //! ROWSLAM_BENCH_SEEDS=1,2,3 cargo bench --bench long_row
+//! ROWSLAM_BENCH_VARIANTS=default,no-aitken,schur cargo bench --bench long_row
 //! ```
+//!
+//! A variant changes one joint default: `no-aitken` (no Aitken shortening),
+//! `no-inner` (no inner iterations), `schur` (the Schur linear solver).
 //!
 //! After criterion's own lines it prints one table: per seed and row the median
 //! solve time, the iterations and linear solves, ε1 and ATE against the run's
 //! truth, and t(300 m) / t(30 m). The rows' solves alternate within each sample
 //! round so that both see the same machine load.
 
-#![allow(clippy::expect_used)]
+#![allow(clippy::expect_used, clippy::panic)]
 
 use std::time::Duration;
 
@@ -24,6 +28,7 @@ use rowslam::graph::io::{GraphFile, GraphSelection};
 use rowslam::mapping::{joint_solver_options, run, Config, MapResult};
 use rowslam::run_folder::RunFolder;
 use rowslam::sim::{Scenario, Truth};
+use rowslam::solvers::{LinearSolverKind, SolverOptions};
 
 const LENGTHS: [f64; 2] = [30.0, 300.0];
 
@@ -59,13 +64,34 @@ fn simulate(seed: u64, length: f64) -> Row {
     }
 }
 
-fn solve(row: &Row) -> MapResult {
+/// The joint solver settings of a named variant.
+fn variant_options(name: &str) -> SolverOptions {
+    let default = joint_solver_options();
+    match name {
+        "default" => default,
+        "no-aitken" => SolverOptions {
+            aitken_reversals: false,
+            ..default
+        },
+        "no-inner" => SolverOptions {
+            inner_iterations: false,
+            ..default
+        },
+        "schur" => SolverOptions {
+            linear_solver: LinearSolverKind::Schur,
+            ..default
+        },
+        other => panic!("ROWSLAM_BENCH_VARIANTS: unknown variant '{other}' (default, no-aitken, no-inner, schur)"),
+    }
+}
+
+fn solve(row: &Row, options: &SolverOptions) -> MapResult {
     run(
         &row.graph,
         "graph.json",
         Config::Joint,
         &GraphSelection::default(),
-        &joint_solver_options(),
+        options,
         false,
     )
     .expect("joint solve")
@@ -93,6 +119,14 @@ fn seeds() -> Vec<u64> {
         .collect()
 }
 
+fn variants() -> Vec<(String, SolverOptions)> {
+    std::env::var("ROWSLAM_BENCH_VARIANTS")
+        .unwrap_or_else(|_| "default".into())
+        .split(',')
+        .map(|name| (name.trim().to_string(), variant_options(name.trim())))
+        .collect()
+}
+
 fn long_row(c: &mut Criterion) {
     let mut group = c.benchmark_group("joint_solve");
     group
@@ -100,34 +134,42 @@ fn long_row(c: &mut Criterion) {
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(5));
     let mut table = Vec::new();
+    let variants = variants();
     for seed in seeds() {
         let rows: Vec<Row> = LENGTHS.iter().map(|&l| simulate(seed, l)).collect();
-        // Criterion's estimate for each row on its own.
-        for row in &rows {
-            group.bench_function(format!("seed{}/{}m", row.seed, row.length), |b| {
-                b.iter_custom(|iters| {
-                    (0..iters)
-                        .map(|_| Duration::from_secs_f64(solve(row).solve_seconds))
-                        .sum()
-                })
-            });
+        // Criterion's estimate for each row and variant on its own.
+        for (name, options) in &variants {
+            for row in &rows {
+                group.bench_function(format!("seed{}/{}m/{name}", row.seed, row.length), |b| {
+                    b.iter_custom(|iters| {
+                        (0..iters)
+                            .map(|_| Duration::from_secs_f64(solve(row, options).solve_seconds))
+                            .sum()
+                    })
+                });
+            }
         }
-        // The ratio from alternating solves: 5 rounds of 30 m then 300 m.
-        let mut times = vec![Vec::new(); rows.len()];
+        // The table and the ratio from alternating solves: 5 rounds of every
+        // (variant, row) in turn.
+        let cases: Vec<(&(String, SolverOptions), &Row)> = variants
+            .iter()
+            .flat_map(|v| rows.iter().map(move |r| (v, r)))
+            .collect();
+        let mut times = vec![Vec::new(); cases.len()];
         let mut last = Vec::new();
         for _ in 0..5 {
             last.clear();
-            for (i, row) in rows.iter().enumerate() {
-                let map = solve(row);
+            for (i, ((_, options), row)) in cases.iter().enumerate() {
+                let map = solve(row, options);
                 times[i].push(map.solve_seconds);
                 last.push(map);
             }
         }
-        for ((row, map), t) in rows.iter().zip(&last).zip(&times) {
+        for (((variant, _), row), (map, t)) in cases.iter().zip(last.iter().zip(&times)) {
             let metrics = evaluate(map, &row.graph, &row.truth).expect("evaluate");
             let solve = map.solve.as_ref().expect("joint has a solve");
             table.push(format!(
-                "| {} | {} m | {} | {} | {} | {} | {} | {:.3} | {:.2} | {:.3} |",
+                "| {} | {} m | {variant} | {} | {} | {} | {} | {} | {:.3} | {:.2} | {:.3} |",
                 row.seed,
                 row.length,
                 row.keyframes,
@@ -140,13 +182,18 @@ fn long_row(c: &mut Criterion) {
                 metrics.ate_m
             ));
         }
-        let ratio = median(times[1].clone()) / median(times[0].clone());
-        table.push(format!("| {seed} | ratio | | | | | | {ratio:.1} | | |"));
+        for (v, (variant, _)) in variants.iter().enumerate() {
+            let t = |length: usize| median(times[v * rows.len() + length].clone());
+            table.push(format!(
+                "| {seed} | ratio | {variant} | | | | | | {:.1} | | |",
+                t(1) / t(0)
+            ));
+        }
     }
     group.finish();
     println!("\nconventional, joint, median of 5 alternating solves");
-    println!("| seed | row | keyframes | stalks | iterations | linear solves | termination | median s | ε1 cm | ATE m |");
-    println!("|---:|---|---:|---:|---:|---:|---|---:|---:|---:|");
+    println!("| seed | row | variant | keyframes | stalks | iterations | linear solves | termination | median s | ε1 cm | ATE m |");
+    println!("|---:|---|---|---:|---:|---:|---:|---|---:|---:|---:|");
     for line in table {
         println!("{line}");
     }

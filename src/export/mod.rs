@@ -1,5 +1,6 @@
-//! Maps out of rowslam (DESIGN.md "Conventions"): stalks as CSV in local ENU and
-//! as GeoJSON in WGS84, the trajectory as TUM, the whole map as a rerun `.rrd`.
+//! Maps out of rowslam (DESIGN.md "Conventions"). Entry points: [`files`]
+//! (stalks as CSV in local ENU and as GeoJSON in WGS84, the trajectory as TUM)
+//! and `rerun_map` (the whole map as a rerun `.rrd`).
 
 pub mod files;
 #[cfg(feature = "rerun")]

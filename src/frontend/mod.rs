@@ -1,5 +1,11 @@
-//! The frontend: from sensor measurements to a graph file.
+//! The frontend: from sensor measurements to factor records. Entry point:
+//! [`builder::build_factors`] (then `mapping::build_graph` adds the initial
+//! values); it never calls the solver.
 //!
+//! - [`builder`]: the one place measurements become factors, stage by stage.
+//! - [`initializer`]: the paper's estimator, the initial values and `--config paper`.
+//! - [`sfm_distance`], [`convex_distance`]: the corn plane's distance from SfM.
+//! - [`cut_boxes`]: the axis of a box cut by the image border.
 //! - [`camera`]: pinhole cameras on the body (defined in [`crate::graph::camera`]).
 //! - [`observations`]: the measurements of one field run, as plain values.
 //! - [`gravity`]: the body's up direction at keyframes from the accelerometer.

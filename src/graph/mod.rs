@@ -1,5 +1,7 @@
-//! The factor graph: keys, variables, Lie groups, noise models, robust kernels,
-//! factors and their containers, and the file formats. Knows nothing of faer.
+//! The factor graph. Entry point: [`FactorGraph`], factors ([`Factor`]) with
+//! their noise models and kernels, over [`Values`] keyed by typed keys
+//! ([`key`]). Beside it the Lie groups, variables, the factor kinds
+//! ([`factors`]) and the file formats ([`io`]). Knows nothing of faer.
 
 pub mod camera;
 pub mod factor;

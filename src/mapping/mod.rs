@@ -1,4 +1,6 @@
-//! Running a configuration on a graph file and the result file it writes.
+//! From measurements to a map: [`build_graph`] (the frontend's factors, the
+//! pose-graph start, the initial values), then [`run`], a configuration on a
+//! graph file, and the result file it writes.
 //!
 //! - `paper`: the ROW-SLAM estimator alone ([`crate::frontend::initializer`]).
 //! - `joint`: sparse LM over every selected factor from the graph's initial
@@ -311,7 +313,7 @@ fn stalk_plane_keys(file: &GraphFile) -> BTreeMap<Key, (Key, f64)> {
 }
 
 /// The longest move of a stalk in one LM step by default (m): a step that would
-/// throw a stalk farther is shortened (README, "Field scale": without it, stalks
+/// throw a stalk farther is shortened (docs/results/field-scale.md: without it, stalks
 /// thrown by an early large step lose their boxes to the Cauchy kernel).
 pub const DEFAULT_MAX_STALK_STEP_M: f64 = 3.0;
 
@@ -319,11 +321,11 @@ pub const DEFAULT_MAX_STALK_STEP_M: f64 = 3.0;
 pub fn joint_solver_options() -> SolverOptions {
     SolverOptions {
         max_point_step: Some(DEFAULT_MAX_STALK_STEP_M),
-        // README, "Field scale": stalks carried by their host keyframe's step.
+        // docs/results/field-scale.md: stalks carried by their host keyframe's step.
         carry_points: true,
-        // README, "Field scale": each step ends with every stalk re-minimized alone.
+        // docs/results/field-scale.md: each step ends with every stalk re-minimized alone.
         inner_iterations: true,
-        // README, "Field scale": a step that undoes the last is shortened.
+        // docs/results/field-scale.md: a step that undoes the last is shortened.
         aitken_reversals: true,
         ..SolverOptions::default()
     }

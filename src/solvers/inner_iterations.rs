@@ -17,12 +17,12 @@
 //! step, so the step is doubled while the cost keeps falling: the bracketing
 //! phase of a line search (Nocedal & Wright, "Numerical Optimization", 2nd ed.,
 //! §3.5). Without it such a landmark creeps by a fraction of a millimetre per
-//! step, over many joint iterations (README, "Field scale").
+//! step, over many joint iterations (docs/results/field-scale.md).
 //!
 //! Ceres also stops running them once a pass lowers the cost by less than 1e-3
 //! of it. Not here: on a field row the irreducible cost is 10⁵ and the passes
 //! that matter, which end a long row's tail of slow stalk moves, lower it by
-//! 1–10 (README, "Field scale").
+//! 1–10 (docs/results/field-scale.md).
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 

@@ -1,6 +1,8 @@
-//! Sparse nonlinear least squares: Gauss-Newton and Levenberg-Marquardt over a
-//! [`crate::graph::FactorGraph`], the linear algebra under them, diagnostics,
-//! reports and global initialization of pose graphs.
+//! Sparse nonlinear least squares. Entry point: [`optimize`], Gauss-Newton or
+//! Levenberg-Marquardt over a [`crate::graph::FactorGraph`] with
+//! [`SolverOptions`], giving a [`Solution`] and its [`SolveReport`]. Beneath it
+//! the linear algebra ([`linear`]), diagnostics, covariances and the global
+//! initialization of pose graphs.
 
 pub mod carried;
 pub mod covariance;

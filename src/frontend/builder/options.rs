@@ -33,11 +33,11 @@ pub struct BuilderOptions {
     /// edges' 3 px jitter (occlusion, lean, sway; the mean whitened residual at the
     /// solution is ≈ 3σ): with Cauchy(3) a typical inlier sat at the kernel's knee,
     /// where IRLS over-states the curvature, and long rows converged slowly
-    /// (README, "Field scale").
+    /// (docs/results/field-scale.md).
     pub detection_kernel: Option<RobustKernel>,
     /// What a box cut by the image border measures: by default the uncut edge
     /// less half the track's width ([`crate::frontend::cut_boxes`]; ε1 0.67 → 0.59 cm on
-    /// 30 m conventional rows, README "Boxes cut by the image border").
+    /// 30 m conventional rows, docs/CHANGELOG.md "Cut boxes measured from their uncut edge").
     pub cut_boxes: CutBoxes,
     pub sfm_kernel: Option<RobustKernel>,
     pub sfm: SfmOptions,
@@ -45,7 +45,7 @@ pub struct BuilderOptions {
     /// × (1 + k0)) with a zero-mean prior of this 1-σ; `None` keeps it fixed at 0.
     /// Default 3 %: wheel odometry's scale is off by a percent or two, which over
     /// a long row the joint solve otherwise pays for by bending the trajectory
-    /// (README, "Field scale").
+    /// (docs/results/field-scale.md).
     pub odometry_scale_sigma: Option<f64>,
     /// How each frame pair's d_p is estimated: the paper's RANSAC per pair, or
     /// the convex L1/Huber + total-variation fit of all pairs of a side at once.
@@ -64,7 +64,7 @@ pub struct BuilderOptions {
     /// Add a `gravity` factor at every keyframe with a gravity observation
     /// (roll and pitch from the accelerometer, [`crate::frontend::gravity`]). On by default:
     /// the wheel odometry's pitch drift otherwise bends a long row up or down by
-    /// metres, which only the ground planes' weak curvature holds (README, "Field scale").
+    /// metres, which only the ground planes' weak curvature holds (docs/results/field-scale.md).
     pub gravity: bool,
 }
 

@@ -9,6 +9,7 @@
 use nalgebra::Vector3;
 
 use super::graph_file::{FactorRecord, Measurement};
+use super::PoseRecord;
 use crate::graph::camera::detection_point;
 use crate::graph::factors::{
     BetweenSE3, CornLineFactor, GnssFactor, GravityFactor, GroundPlaneFactor, ParallelPlanesFactor,
@@ -167,6 +168,9 @@ fn is_camera_measurement(m: &Measurement) -> bool {
     )
 }
 
+/// A camera's mounting and pinhole model, as the record's factor sees them.
+type Mounting<'a> = &'a dyn Fn(usize) -> Result<(SE3, Pinhole), RecordError>;
+
 /// The factor of one record. A camera factor whose second key is an `e` key
 /// refines that camera's mounting: it is built with an identity extrinsic (it
 /// then sees world_from_camera directly) and wrapped in [`WithExtrinsic`].
@@ -184,12 +188,35 @@ pub fn factor(cameras: &[Camera], record: &FactorRecord) -> Result<Box<dyn Facto
         };
         Ok((mounting, k))
     };
+    let keys = &mut keys;
     let factor = match &record.measurement {
-        Measurement::Between { .. }
-        | Measurement::ScalarPrior { .. }
-        | Measurement::PosePrior { .. }
-        | Measurement::Gnss { .. }
-        | Measurement::Gravity { .. } => motion_factor(&mut keys, &record.measurement)?,
+        Measurement::Between { relative } => between(keys, relative)?,
+        Measurement::ScalarPrior { value } => {
+            let k = keys.scalar()?;
+            finite(&[*value])?;
+            Box::new(ScalarPriorFactor::new(k, *value))
+        }
+        Measurement::PosePrior { pose } => {
+            // A pose's prior, or an extrinsic's (`extrinsic_prior`).
+            let x = keys.take(&['x', 'e'], "a pose (x) or an extrinsic (e)")?;
+            let pose = pose.to_se3().ok_or(RecordError::BadPose("prior pose"))?;
+            Box::new(PriorSE3::new(TypedKey::from_key(x), pose))
+        }
+        Measurement::GroundPlane { camera, normal, d } => {
+            ground_plane(keys, &mounting, *camera, normal, *d)?
+        }
+        Measurement::CornLine { camera, direction } => {
+            let (x, p) = (keys.pose()?, keys.corn()?);
+            let (body_from_camera, _) = mounting(*camera)?;
+            let v = unit(direction, "direction")?;
+            Box::new(CornLineFactor::new(x, p, body_from_camera, v))
+        }
+        Measurement::StalkDetection {
+            camera,
+            bbox,
+            centre_u,
+            ..
+        } => stalk_detection(keys, &mounting, *camera, bbox, *centre_u)?,
         Measurement::PointOnPlane => {
             Box::new(PointOnPlaneFactor::new(keys.stalk()?, keys.plane()?))
         }
@@ -207,42 +234,13 @@ pub fn factor(cameras: &[Camera], record: &FactorRecord) -> Result<Box<dyn Facto
                 *offset,
             ))
         }
-        camera_measurement => camera_factor(&mut keys, camera_measurement, mounting)?,
-    };
-    keys.end()?;
-    Ok(match extrinsic {
-        Some(e) => Box::new(WithExtrinsic::new(factor, e)),
-        None => factor,
-    })
-}
-
-/// Odometry, priors, GNSS and gravity: factors on poses and scalars alone.
-fn motion_factor(
-    keys: &mut RecordKeys,
-    measurement: &Measurement,
-) -> Result<Box<dyn Factor>, RecordError> {
-    Ok(match measurement {
-        Measurement::Between { relative } => {
-            let z = relative
-                .to_se3()
-                .ok_or(RecordError::BadPose("relative pose"))?;
-            let (from, to) = (keys.pose()?, keys.pose()?);
-            if keys.keys.len() == 3 {
-                Box::new(ScaledBetweenSE3::new(from, to, keys.scalar()?, z))
-            } else {
-                Box::new(BetweenSE3::new(from, to, z))
-            }
-        }
-        Measurement::ScalarPrior { value } => {
-            let k = keys.scalar()?;
-            finite(&[*value])?;
-            Box::new(ScalarPriorFactor::new(k, *value))
-        }
-        Measurement::PosePrior { pose } => {
-            // A pose's prior, or an extrinsic's (`extrinsic_prior`).
-            let x = keys.take(&['x', 'e'], "a pose (x) or an extrinsic (e)")?;
-            let pose = pose.to_se3().ok_or(RecordError::BadPose("prior pose"))?;
-            Box::new(PriorSE3::new(TypedKey::from_key(x), pose))
+        Measurement::PlaneDistance {
+            camera, distance, ..
+        } => {
+            let (x, p) = (keys.pose()?, keys.corn()?);
+            finite(&[*distance])?;
+            let (body_from_camera, _) = mounting(*camera)?;
+            Box::new(PlaneDistanceFactor::new(x, p, body_from_camera, *distance))
         }
         Measurement::Gnss {
             lever_arm,
@@ -261,77 +259,69 @@ fn motion_factor(
             let x = keys.pose()?;
             Box::new(GravityFactor::new(x, unit(up, "up")?))
         }
-        _ => unreachable_measurement()?,
+    };
+    keys.end()?;
+    Ok(match extrinsic {
+        Some(e) => Box::new(WithExtrinsic::new(factor, e)),
+        None => factor,
     })
 }
 
-/// What a camera at a pose sees: planes, the corn line, boxes, SfM distances.
-fn camera_factor(
+/// Odometry: \[x_from, x_to\], or \[x_from, x_to, k\] with the scale variable.
+fn between(keys: &mut RecordKeys, relative: &PoseRecord) -> Result<Box<dyn Factor>, RecordError> {
+    let z = relative
+        .to_se3()
+        .ok_or(RecordError::BadPose("relative pose"))?;
+    let (from, to) = (keys.pose()?, keys.pose()?);
+    Ok(if keys.keys.len() == 3 {
+        Box::new(ScaledBetweenSE3::new(from, to, keys.scalar()?, z))
+    } else {
+        Box::new(BetweenSE3::new(from, to, z))
+    })
+}
+
+fn ground_plane(
     keys: &mut RecordKeys,
-    measurement: &Measurement,
-    mounting: impl Fn(usize) -> Result<(SE3, Pinhole), RecordError>,
+    mounting: Mounting,
+    camera: usize,
+    normal: &[f64; 3],
+    d: f64,
 ) -> Result<Box<dyn Factor>, RecordError> {
-    Ok(match measurement {
-        Measurement::GroundPlane { camera, normal, d } => {
-            let (x, g) = (keys.pose()?, keys.ground()?);
-            finite(&[*d])?;
-            let (body_from_camera, _) = mounting(*camera)?;
-            let n = unit(normal, "normal")?;
-            // n·p + d = 0 with a non-unit n: d scales with it.
-            let scale = Vector3::from(*normal).norm();
-            Box::new(GroundPlaneFactor::new(
-                x,
-                g,
-                body_from_camera,
-                n,
-                *d / scale,
-            ))
-        }
-        Measurement::CornLine { camera, direction } => {
-            let (x, p) = (keys.pose()?, keys.corn()?);
-            let (body_from_camera, _) = mounting(*camera)?;
-            let v = unit(direction, "direction")?;
-            Box::new(CornLineFactor::new(x, p, body_from_camera, v))
-        }
-        Measurement::StalkDetection {
-            camera,
-            bbox,
-            centre_u,
-            ..
-        } => {
-            let (x, s, g) = (keys.pose()?, keys.stalk()?, keys.ground()?);
-            finite(bbox)?;
-            if let Some(u) = centre_u {
-                finite(&[*u])?;
-            }
-            let (body_from_camera, k) = mounting(*camera)?;
-            let centre = detection_point(bbox, *centre_u);
-            Box::new(StalkDetectionFactor::new(
-                x,
-                s,
-                g,
-                body_from_camera,
-                k,
-                centre,
-            ))
-        }
-        Measurement::PlaneDistance {
-            camera, distance, ..
-        } => {
-            let (x, p) = (keys.pose()?, keys.corn()?);
-            finite(&[*distance])?;
-            let (body_from_camera, _) = mounting(*camera)?;
-            Box::new(PlaneDistanceFactor::new(x, p, body_from_camera, *distance))
-        }
-        _ => unreachable_measurement()?,
-    })
+    let (x, g) = (keys.pose()?, keys.ground()?);
+    finite(&[d])?;
+    let (body_from_camera, _) = mounting(camera)?;
+    let n = unit(normal, "normal")?;
+    // n·p + d = 0 with a non-unit n: d scales with it.
+    let scale = Vector3::from(*normal).norm();
+    Ok(Box::new(GroundPlaneFactor::new(
+        x,
+        g,
+        body_from_camera,
+        n,
+        d / scale,
+    )))
 }
 
-/// [`factor`] sends each measurement to the function that handles it; this
-/// answers a measurement sent to the wrong one, which is a bug, not bad input.
-fn unreachable_measurement() -> Result<Box<dyn Factor>, RecordError> {
-    Err(RecordError::Keys {
-        keys: Vec::new(),
-        why: "internal: measurement routed to the wrong factory".into(),
-    })
+fn stalk_detection(
+    keys: &mut RecordKeys,
+    mounting: Mounting,
+    camera: usize,
+    bbox: &[f64; 4],
+    centre_u: Option<f64>,
+) -> Result<Box<dyn Factor>, RecordError> {
+    let (x, s, g) = (keys.pose()?, keys.stalk()?, keys.ground()?);
+    finite(bbox)?;
+    if let Some(u) = centre_u {
+        finite(&[u])?;
+    }
+    let (body_from_camera, k) = mounting(camera)?;
+    let centre = detection_point(bbox, centre_u);
+    Ok(Box::new(StalkDetectionFactor::new(
+        x,
+        s,
+        g,
+        body_from_camera,
+        k,
+        centre,
+    )))
 }
