@@ -20,7 +20,7 @@ use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::graph::io::{GraphFile, Measurement};
-use crate::graph::{Key, Value, SE3};
+use crate::graph::{Key, Value, Values, SE3};
 use crate::mapping::MapResult;
 use crate::sim::Truth;
 
@@ -142,7 +142,6 @@ fn mean(values: &[f64]) -> f64 {
 
 /// Evaluates `map` (made from `graph`) against `truth`.
 pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Metrics, EvalError> {
-    let label_of = |det: usize| truth.detection_stalks.get(det).copied().flatten();
     if let Some(bad) = map
         .stalks
         .iter()
@@ -154,7 +153,99 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
             truth.detection_stalks.len()
         )));
     }
-    // Association.
+    let Association { match_of, labelled } = associate(map, truth);
+    let matched = match_of.len();
+    let duplicates = labelled - matched;
+    let seen = seen_stalks(graph, truth);
+    let recall = if seen.is_empty() {
+        f64::NAN
+    } else {
+        seen.iter().filter(|id| match_of.contains_key(id)).count() as f64 / seen.len() as f64
+    };
+    let estimates = map.stalks.len();
+    let ratio = |a: usize, b: usize| {
+        if b == 0 {
+            f64::NAN
+        } else {
+            a as f64 / b as f64
+        }
+    };
+
+    let poses = map.pose_values();
+    let trajectory = trajectory_errors(&poses, truth)?;
+    let eps1 = eps1_errors(map, truth, &trajectory, &match_of);
+
+    // Absolute horizontal error.
+    let truth_by_id: BTreeMap<u64, Vector3<f64>> = truth
+        .stalks
+        .iter()
+        .map(|s| (s.id, s.ground_point))
+        .collect();
+    let abs: Vec<f64> = match_of
+        .iter()
+        .filter_map(|(id, &i)| {
+            let t = truth_by_id.get(id)?;
+            let e = Vector3::from(map.stalks[i].ground_point);
+            Some(Vector2::new(e.x - t.x, e.y - t.y).norm())
+        })
+        .collect();
+
+    let (reproj, reproj_u) = reprojection_errors(map, graph, &poses, &match_of);
+    let stalks = stalk_errors(map, &truth_by_id, &trajectory.true_line, &match_of);
+    let nees: Vec<f64> = stalks.iter().filter_map(|s| s.nees).collect();
+    let mut sigma_h: Vec<f64> = stalks
+        .iter()
+        .filter_map(|s| s.sigma_m.map(|v| 100.0 * v[0].hypot(v[1])))
+        .collect();
+    sigma_h.sort_by(f64::total_cmp);
+    let sigma_h_cm = if sigma_h.is_empty() {
+        f64::NAN
+    } else {
+        sigma_h[sigma_h.len() / 2]
+    };
+
+    Ok(Metrics {
+        nees_mean: mean(&nees),
+        nees_stalks: nees.len(),
+        sigma_h_cm,
+        stalks,
+        config: map.config.name().to_string(),
+        eps1_cm: 100.0 * mean(&eps1),
+        eps1_pairs: eps1.len(),
+        eps2_px: mean(&reproj),
+        eps2_u_px: mean(&reproj_u),
+        abs_mean_cm: 100.0 * mean(&abs),
+        abs_rmse_cm: 100.0 * rms(&abs),
+        recall,
+        precision: ratio(matched, estimates),
+        duplicates: ratio(duplicates, estimates),
+        count_error: if seen.is_empty() {
+            f64::NAN
+        } else {
+            (estimates as f64 - seen.len() as f64) / seen.len() as f64
+        },
+        ate_m: trajectory.ate_m,
+        ate_unaligned_m: trajectory.ate_unaligned_m,
+        solve_seconds: map.solve_seconds,
+        estimates,
+        matched,
+        true_seen: seen.len(),
+    })
+}
+
+/// Which estimate stands for which true stalk.
+struct Association {
+    /// True stalk id → the index of its matched estimate.
+    match_of: BTreeMap<u64, usize>,
+    /// Estimates whose majority label is a true stalk.
+    labelled: usize,
+}
+
+/// Each estimate takes the label most of its detections carry (on a tie a real
+/// stalk beats "none", then the lower id); of several estimates with one label
+/// the one with most detections is the match.
+fn associate(map: &MapResult, truth: &Truth) -> Association {
+    let label_of = |det: usize| truth.detection_stalks.get(det).copied().flatten();
     let labels: Vec<Option<u64>> = map
         .stalks
         .iter()
@@ -182,11 +273,13 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
         }
     }
     let labelled = labels.iter().filter(|l| l.is_some()).count();
-    let matched = match_of.len();
-    let duplicates = labelled - matched;
+    Association { match_of, labelled }
+}
 
-    // True stalks seen in ≥ 2 frames: from the truth's keyframe of every detection
-    // when it has them (tracks the graph left out count too), else from the graph.
+/// True stalks seen in ≥ 2 frames: from the truth's keyframe of every detection
+/// when it has them (tracks the graph left out count too), else from the graph.
+fn seen_stalks(graph: &GraphFile, truth: &Truth) -> Vec<u64> {
+    let label_of = |det: usize| truth.detection_stalks.get(det).copied().flatten();
     let mut frames_of: BTreeMap<u64, std::collections::BTreeSet<usize>> = BTreeMap::new();
     if truth.detection_keyframes.len() == truth.detection_stalks.len() {
         for (label, frame) in truth
@@ -210,28 +303,23 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
             }
         }
     }
-    let seen: Vec<u64> = truth
+    truth
         .stalks
         .iter()
         .map(|s| s.id)
         .filter(|id| frames_of.get(id).is_some_and(|f| f.len() >= 2))
-        .collect();
-    let recall = if seen.is_empty() {
-        f64::NAN
-    } else {
-        seen.iter().filter(|id| match_of.contains_key(id)).count() as f64 / seen.len() as f64
-    };
-    let estimates = map.stalks.len();
-    let ratio = |a: usize, b: usize| {
-        if b == 0 {
-            f64::NAN
-        } else {
-            a as f64 / b as f64
-        }
-    };
+        .collect()
+}
 
-    // Trajectories.
-    let poses = map.pose_values();
+/// The keyframe positions of the map and the truth, their PCA lines and the ATE.
+struct TrajectoryErrors {
+    est_line: Line,
+    true_line: Line,
+    ate_m: f64,
+    ate_unaligned_m: f64,
+}
+
+fn trajectory_errors(poses: &Values, truth: &Truth) -> Result<TrajectoryErrors, EvalError> {
     let mut est_positions = Vec::new();
     let mut true_positions = Vec::new();
     for (i, t) in truth.trajectory.iter().enumerate() {
@@ -269,6 +357,23 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
     else {
         return Err(EvalError::Mismatch("the trajectory has no extent".into()));
     };
+    Ok(TrajectoryErrors {
+        est_line,
+        true_line,
+        ate_m,
+        ate_unaligned_m,
+    })
+}
+
+/// ε1's terms: over consecutive true stalks of each row, the error of the
+/// matched estimates' spacing along the estimated trajectory's line.
+fn eps1_errors(
+    map: &MapResult,
+    truth: &Truth,
+    trajectory: &TrajectoryErrors,
+    match_of: &BTreeMap<u64, usize>,
+) -> Vec<f64> {
+    let (est_line, true_line) = (&trajectory.est_line, &trajectory.true_line);
     let mut eps1 = Vec::new();
     let mut rows: BTreeMap<i32, Vec<(f64, u64)>> = BTreeMap::new();
     for s in &truth.stalks {
@@ -287,22 +392,17 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
         }
     }
 
-    // Absolute horizontal error.
-    let truth_by_id: BTreeMap<u64, Vector3<f64>> = truth
-        .stalks
-        .iter()
-        .map(|s| (s.id, s.ground_point))
-        .collect();
-    let abs: Vec<f64> = match_of
-        .iter()
-        .filter_map(|(id, &i)| {
-            let t = truth_by_id.get(id)?;
-            let e = Vector3::from(map.stalks[i].ground_point);
-            Some(Vector2::new(e.x - t.x, e.y - t.y).norm())
-        })
-        .collect();
+    eps1
+}
 
-    // ε2: each matched estimate's 3-D point into every frame of its track.
+/// ε2's terms: each matched estimate's 3-D point projected into every frame of
+/// its track, against the box centre (px), and the horizontal part alone.
+fn reprojection_errors(
+    map: &MapResult,
+    graph: &GraphFile,
+    poses: &Values,
+    match_of: &BTreeMap<u64, usize>,
+) -> (Vec<f64>, Vec<f64>) {
     let boxes: BTreeMap<usize, (usize, usize, [f64; 4])> = graph
         .factors
         .iter()
@@ -354,9 +454,18 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
         }
     }
 
-    // Consistency: each matched stalk's error against its own covariance.
+    (reproj, reproj_u)
+}
+
+/// Each matched stalk's error against its own covariance, in the order along the row.
+fn stalk_errors(
+    map: &MapResult,
+    truth_by_id: &BTreeMap<u64, Vector3<f64>>,
+    true_line: &Line,
+    match_of: &BTreeMap<u64, usize>,
+) -> Vec<StalkError> {
     let mut stalks = Vec::new();
-    for (id, &i) in &match_of {
+    for (id, &i) in match_of {
         let Some(t) = truth_by_id.get(id) else {
             continue;
         };
@@ -376,43 +485,5 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
         });
     }
     stalks.sort_by(|a, b| a.along_m.total_cmp(&b.along_m));
-    let nees: Vec<f64> = stalks.iter().filter_map(|s| s.nees).collect();
-    let mut sigma_h: Vec<f64> = stalks
-        .iter()
-        .filter_map(|s| s.sigma_m.map(|v| 100.0 * v[0].hypot(v[1])))
-        .collect();
-    sigma_h.sort_by(f64::total_cmp);
-    let sigma_h_cm = if sigma_h.is_empty() {
-        f64::NAN
-    } else {
-        sigma_h[sigma_h.len() / 2]
-    };
-
-    Ok(Metrics {
-        nees_mean: mean(&nees),
-        nees_stalks: nees.len(),
-        sigma_h_cm,
-        stalks,
-        config: map.config.name().to_string(),
-        eps1_cm: 100.0 * mean(&eps1),
-        eps1_pairs: eps1.len(),
-        eps2_px: mean(&reproj),
-        eps2_u_px: mean(&reproj_u),
-        abs_mean_cm: 100.0 * mean(&abs),
-        abs_rmse_cm: 100.0 * rms(&abs),
-        recall,
-        precision: ratio(matched, estimates),
-        duplicates: ratio(duplicates, estimates),
-        count_error: if seen.is_empty() {
-            f64::NAN
-        } else {
-            (estimates as f64 - seen.len() as f64) / seen.len() as f64
-        },
-        ate_m,
-        ate_unaligned_m,
-        solve_seconds: map.solve_seconds,
-        estimates,
-        matched,
-        true_seen: seen.len(),
-    })
+    stalks
 }

@@ -137,6 +137,27 @@ pub struct SolveSummary {
     pub triangular_solve_seconds: f64,
 }
 
+impl SolveSummary {
+    /// The summary of a solve's report.
+    fn of(report: &crate::solvers::SolveReport) -> Self {
+        SolveSummary {
+            termination: report.termination.to_string(),
+            usable: report.is_usable(),
+            iterations: report.iterations,
+            initial_cost: report.initial_cost,
+            final_cost: report.final_cost,
+            linear_solves: report.linear_solves,
+            skipped_trials: report.skipped_trials,
+            cost_history: report.cost_history.clone(),
+            trials: report.trials.clone(),
+            linearize_seconds: report.linearize_seconds,
+            symbolic_seconds: report.symbolic_seconds,
+            factorize_seconds: report.factorize_seconds,
+            triangular_solve_seconds: report.solve_seconds,
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MapResult {
     pub format: String,
@@ -346,12 +367,48 @@ pub fn run(
     let paper = initializer::paper_estimate(file);
     let paper_seconds = start.elapsed().as_secs_f64();
     let tracks = stalk_tracks(file);
-    let all_detections = |k: &Key| {
-        tracks
-            .get(k)
-            .map_or(Vec::new(), |t| t.boxes.iter().map(|b| b.0).collect())
-    };
-    let mut result = MapResult {
+    let mut result = empty_result(graph_name, config, selection);
+    match config {
+        Config::Paper => {
+            let paper = paper?;
+            result.poses = paper
+                .poses
+                .iter()
+                .filter_map(|(k, x)| record(*k, &Value::SE3(*x)))
+                .collect();
+            result.stalks = paper
+                .stalks
+                .iter()
+                .map(|(k, s)| StalkEstimate {
+                    key: k.to_string(),
+                    camera: s.camera,
+                    ground_point: s.ground_point.into(),
+                    centroid: s.centroid.into(),
+                    // Every box of the track, for ε2, also those whose ray missed.
+                    detections: track_detections(&tracks, k),
+                    covariance: None,
+                })
+                .collect();
+            result.solve_seconds = paper_seconds;
+        }
+        Config::Joint => {
+            joint(
+                file,
+                selection,
+                solver,
+                covariances,
+                paper.ok(),
+                &tracks,
+                &mut result,
+            )?;
+        }
+    }
+    Ok(result)
+}
+
+/// A result with its provenance filled in and nothing estimated yet.
+fn empty_result(graph_name: &str, config: Config, selection: &GraphSelection) -> MapResult {
+    MapResult {
         format: RESULT_FORMAT.into(),
         version: RESULT_VERSION,
         graph: graph_name.into(),
@@ -384,146 +441,124 @@ pub fn run(
         covariances: BTreeMap::new(),
         covariance_seconds: 0.0,
         covariance_error: None,
-    };
-    match config {
-        Config::Paper => {
-            let paper = paper?;
-            result.poses = paper
-                .poses
-                .iter()
-                .filter_map(|(k, x)| record(*k, &Value::SE3(*x)))
-                .collect();
-            result.stalks = paper
-                .stalks
-                .iter()
-                .map(|(k, s)| StalkEstimate {
-                    key: k.to_string(),
-                    camera: s.camera,
-                    ground_point: s.ground_point.into(),
-                    centroid: s.centroid.into(),
-                    // Every box of the track, for ε2, also those whose ray missed.
-                    detections: all_detections(k),
-                    covariance: None,
-                })
-                .collect();
-            result.solve_seconds = paper_seconds;
-        }
-        Config::Joint => {
-            let graph = file.to_graph(selection)?;
-            let all = file.values()?;
-            let in_graph: BTreeSet<Key> = graph.keys().into_iter().collect();
-            let mut initial = Values::new();
-            for (k, v) in all.iter().filter(|(k, _)| in_graph.contains(k)) {
-                initial.insert_value(k, *v);
-            }
-            let solution = optimize(&graph, &initial, &BTreeSet::new(), solver)?;
-            let report = &solution.report;
-            result.solve = Some(SolveSummary {
-                termination: report.termination.to_string(),
-                usable: report.is_usable(),
-                iterations: report.iterations,
-                initial_cost: report.initial_cost,
-                final_cost: report.final_cost,
-                linear_solves: report.linear_solves,
-                skipped_trials: report.skipped_trials,
-                cost_history: report.cost_history.clone(),
-                trials: report.trials.clone(),
-                linearize_seconds: report.linearize_seconds,
-                symbolic_seconds: report.symbolic_seconds,
-                factorize_seconds: report.factorize_seconds,
-                triangular_solve_seconds: report.solve_seconds,
-            });
-            result.solve_seconds = report.total_seconds;
-            if let Ok(costs) = graph.cost_by_kind(&solution.values) {
-                result.cost_by_kind = costs
-                    .into_iter()
-                    .map(|(k, c)| (k.name().to_string(), c))
-                    .collect();
-            }
-            let t = Instant::now();
-            let marginals = if covariances {
-                match marginal_covariances(&graph, &solution.values, &BTreeSet::new()) {
-                    Ok(m) => Some(m),
-                    Err(e) => {
-                        result.covariance_error = Some(e.to_string());
-                        None
-                    }
-                }
-            } else {
+    }
+}
+
+/// The detection ids of stalk `k`'s track.
+fn track_detections(tracks: &BTreeMap<Key, StalkTrack>, k: &Key) -> Vec<usize> {
+    tracks
+        .get(k)
+        .map_or(Vec::new(), |t| t.boxes.iter().map(|b| b.0).collect())
+}
+
+/// The joint configuration: LM over the selected factors from the graph's
+/// initial values, then the map read off the solution.
+fn joint(
+    file: &GraphFile,
+    selection: &GraphSelection,
+    solver: &SolverOptions,
+    covariances: bool,
+    paper: Option<initializer::PaperEstimate>,
+    tracks: &BTreeMap<Key, StalkTrack>,
+    result: &mut MapResult,
+) -> Result<(), MapError> {
+    let graph = file.to_graph(selection)?;
+    let all = file.values()?;
+    let in_graph: BTreeSet<Key> = graph.keys().into_iter().collect();
+    let mut initial = Values::new();
+    for (k, v) in all.iter().filter(|(k, _)| in_graph.contains(k)) {
+        initial.insert_value(k, *v);
+    }
+    let solution = optimize(&graph, &initial, &BTreeSet::new(), solver)?;
+    let report = &solution.report;
+    result.solve = Some(SolveSummary::of(report));
+    result.solve_seconds = report.total_seconds;
+    if let Ok(costs) = graph.cost_by_kind(&solution.values) {
+        result.cost_by_kind = costs
+            .into_iter()
+            .map(|(k, c)| (k.name().to_string(), c))
+            .collect();
+    }
+    let t = Instant::now();
+    let marginals = if covariances {
+        match marginal_covariances(&graph, &solution.values, &BTreeSet::new()) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                result.covariance_error = Some(e.to_string());
                 None
-            };
-            if let Some(m) = &marginals {
-                for (k, c) in m.iter().filter(|(k, _)| k.letter() != 's') {
-                    let rows = (0..c.nrows())
-                        .map(|r| c.row(r).iter().copied().collect())
-                        .collect();
-                    result.covariances.insert(k.to_string(), rows);
-                }
             }
-            result.covariance_seconds = t.elapsed().as_secs_f64();
-            // Variables the selection left out keep their initial values.
-            let mut values = all.clone();
-            for (k, v) in solution.values.iter() {
-                values.insert_value(k, *v);
-            }
-            let plane_of = stalk_plane_keys(file);
-            let paper = paper.ok();
-            for (k, v) in values.iter() {
-                match (k.letter(), v) {
-                    ('x', _) => result.poses.extend(record(k, v)),
-                    ('e', _) => result.extrinsics.extend(record(k, v)),
-                    ('g' | 'p', _) => result.planes.extend(record(k, v)),
-                    (_, Value::Scalar(value)) => {
-                        result.scalars.insert(k.to_string(), *value);
-                    }
-                    ('s', Value::Point3(s)) => {
-                        let Some(track) = tracks.get(&k) else {
-                            continue;
-                        };
-                        let Some(Value::Plane3(g)) = values.value(track.ground) else {
-                            continue;
-                        };
-                        let up = g.normal().vector();
-                        // The point on the axis at the height of the paper's centroid
-                        // above the ground (DESIGN.md ε2), or of the rays' nearest points.
-                        // The height is the paper's own (centroid over its ground point):
-                        // the paper's poses, odometry only, sit in another frame.
-                        let h = match paper.as_ref().and_then(|p| p.stalks.get(&k)) {
-                            Some(p) => g.distance(&p.centroid) - g.distance(&p.ground_point),
-                            None => axis_height_from_rays(file, &values, track, s, up),
-                        };
-                        let estimate = StalkEstimate {
-                            key: k.to_string(),
-                            camera: track.camera,
-                            ground_point: (*s).into(),
-                            centroid: (s + up * h).into(),
-                            detections: all_detections(&k),
-                            covariance: marginals
-                                .as_ref()
-                                .and_then(|m| m.get(k))
-                                .map(|c| [0, 1, 2].map(|r| [0, 1, 2].map(|q| c[(r, q)]))),
-                        };
-                        let off_plane =
-                            plane_of
-                                .get(&k)
-                                .and_then(|(pk, sigma)| match values.value(*pk) {
-                                    Some(Value::Plane3(plane)) => {
-                                        Some(plane.distance(s).abs() / sigma)
-                                    }
-                                    _ => None,
-                                });
-                        if off_plane.is_some_and(|z| z > REJECT_SIGMAS) {
-                            result.rejected.push(estimate);
-                        } else {
-                            result.stalks.push(estimate);
-                        }
-                    }
-                    _ => {}
-                }
-            }
+        }
+    } else {
+        None
+    };
+    if let Some(m) = &marginals {
+        for (k, c) in m.iter().filter(|(k, _)| k.letter() != 's') {
+            let rows = (0..c.nrows())
+                .map(|r| c.row(r).iter().copied().collect())
+                .collect();
+            result.covariances.insert(k.to_string(), rows);
         }
     }
-    Ok(result)
+    result.covariance_seconds = t.elapsed().as_secs_f64();
+    // Variables the selection left out keep their initial values.
+    let mut values = all.clone();
+    for (k, v) in solution.values.iter() {
+        values.insert_value(k, *v);
+    }
+    let plane_of = stalk_plane_keys(file);
+    for (k, v) in values.iter() {
+        match (k.letter(), v) {
+            ('x', _) => result.poses.extend(record(k, v)),
+            ('e', _) => result.extrinsics.extend(record(k, v)),
+            ('g' | 'p', _) => result.planes.extend(record(k, v)),
+            (_, Value::Scalar(value)) => {
+                result.scalars.insert(k.to_string(), *value);
+            }
+            ('s', Value::Point3(s)) => {
+                let Some(track) = tracks.get(&k) else {
+                    continue;
+                };
+                let Some(Value::Plane3(g)) = values.value(track.ground) else {
+                    continue;
+                };
+                let up = g.normal().vector();
+                // The point on the axis at the height of the paper's centroid
+                // above the ground (DESIGN.md ε2), or of the rays' nearest points.
+                // The height is the paper's own (centroid over its ground point):
+                // the paper's poses, odometry only, sit in another frame.
+                let h = match paper.as_ref().and_then(|p| p.stalks.get(&k)) {
+                    Some(p) => g.distance(&p.centroid) - g.distance(&p.ground_point),
+                    None => axis_height_from_rays(file, &values, track, s, up),
+                };
+                let estimate = StalkEstimate {
+                    key: k.to_string(),
+                    camera: track.camera,
+                    ground_point: (*s).into(),
+                    centroid: (s + up * h).into(),
+                    detections: track_detections(tracks, &k),
+                    covariance: marginals
+                        .as_ref()
+                        .and_then(|m| m.get(k))
+                        .map(|c| [0, 1, 2].map(|r| [0, 1, 2].map(|q| c[(r, q)]))),
+                };
+                // Weed stems grow between the rows: an estimate too far from its
+                // corn plane is left out of the map.
+                let off_plane = plane_of
+                    .get(&k)
+                    .and_then(|(pk, sigma)| match values.value(*pk) {
+                        Some(Value::Plane3(plane)) => Some(plane.distance(s).abs() / sigma),
+                        _ => None,
+                    });
+                if off_plane.is_some_and(|z| z > REJECT_SIGMAS) {
+                    result.rejected.push(estimate);
+                } else {
+                    result.stalks.push(estimate);
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 /// Parses `--disable` names.
