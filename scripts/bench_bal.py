@@ -12,19 +12,13 @@ Usage: python3 scripts/bench_bal.py [--repeat 5] [--data DIR] [--bench DIR] [FIL
   --bench DIR  the peer runners (default: bench/ beside DIR, i.e. ../shared/bench)
 """
 import argparse, json, os, statistics, subprocess, sys
-from pathlib import Path
+import benchdata
+from benchdata import need_dir
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DEFAULT_DATA = Path(__file__).resolve().parent.parent / ".." / "shared" / "data"
 # Published Ceres optima (BENCH/README.md).
 CERES_COST = {"problem-49-7776-pre.txt": 13344.32, "problem-21-11315-pre.txt": 30378.65}
 
-
-def need_dir(path, what, hint):
-    """`path` if it is a folder, else exit with a message that names the option to give."""
-    if not os.path.isdir(path):
-        sys.exit("bench_bal.py: no %s at %s; %s" % (what, os.path.normpath(path), hint))
-    return path
 
 
 def ceres_binary(bench):
@@ -44,20 +38,14 @@ def ceres_binary(bench):
 def main():
     ap = argparse.ArgumentParser(description="Bundle adjustment against Ceres 2.1, side by side.")
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--data", metavar="DIR", default=str(DEFAULT_DATA),
-                    help="the public benchmark data, with bal/problem-*.txt (default: ../shared/data "
-                    "from the repository root)")
-    ap.add_argument("--bench", metavar="DIR", default=None,
-                    help="the peer runners, with ceres_bal.cc (default: bench/ beside --data, "
-                    "i.e. ../shared/bench)")
+    benchdata.add_options(ap, "bal/problem-*.txt", "ceres_bal.cc")
     ap.add_argument("--bin", default=None)
     ap.add_argument("files", nargs="*")
     a = ap.parse_args()
     if not a.files:
         need_dir(os.path.join(a.data, "bal"), "public BAL problems (bal/problem-*.txt)",
                  "give the benchmark data folder with --data DIR")
-    bench = need_dir(a.bench or os.path.join(a.data, "..", "bench"), "peer runners (ceres_bal.cc)",
-                     "give their folder with --bench DIR")
+    bench = benchdata.bench_dir(a, "peer runners (ceres_bal.cc)")
     binary = a.bin or subprocess.check_output([os.path.join(ROOT, "scripts/build.sh")], text=True).strip()
     ceres = ceres_binary(bench)
     files = a.files or [os.path.join(a.data, "bal", n) for n in CERES_COST]

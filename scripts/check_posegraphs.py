@@ -15,36 +15,23 @@ Usage: .venv/bin/python scripts/check_posegraphs.py [--data DIR] [--bench DIR] [
   --bench DIR  the peer runners (default: bench/ beside DIR, i.e. ../shared/bench)
 """
 import argparse, glob, json, os, subprocess, sys, tempfile
-from pathlib import Path
+import benchdata
+from benchdata import need_dir
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DEFAULT_DATA = Path(__file__).resolve().parent.parent / ".." / "shared" / "data"
 
-
-def need_dir(path, what, hint):
-    """`path` if it is a folder, else exit with a message that names the option to give."""
-    if not os.path.isdir(path):
-        sys.exit("check_posegraphs.py: no %s at %s; %s" % (what, os.path.normpath(path), hint))
-    return path
 
 
 def main():
     ap = argparse.ArgumentParser(description="Correctness on every public pose graph, scored by GTSAM.")
-    ap.add_argument("--data", metavar="DIR", default=str(DEFAULT_DATA),
-                    help="the public benchmark data, with posegraph/*.g2o (default: ../shared/data "
-                    "from the repository root)")
-    ap.add_argument("--bench", metavar="DIR", default=None,
-                    help="the peer runners, with score_g2o.py and reference_costs.json (default: "
-                    "bench/ beside --data, i.e. ../shared/bench)")
+    benchdata.add_options(ap, "posegraph/*.g2o", "score_g2o.py and reference_costs.json")
     ap.add_argument("--bin", default=None)
     ap.add_argument("files", nargs="*")
     a = ap.parse_args()
     if not a.files:
         need_dir(os.path.join(a.data, "posegraph"), "public pose graphs (posegraph/*.g2o)",
                  "give the benchmark data folder with --data DIR")
-    bench = need_dir(a.bench or os.path.join(a.data, "..", "bench"),
-                     "peer runners (score_g2o.py, reference_costs.json)",
-                     "give their folder with --bench DIR")
+    bench = benchdata.bench_dir(a, "peer runners (score_g2o.py, reference_costs.json)")
     binary = a.bin or subprocess.check_output([os.path.join(ROOT, "scripts/build.sh")], text=True).strip()
     ref = json.load(open(os.path.join(bench, "reference_costs.json")))
     files = a.files or sorted(glob.glob(os.path.join(a.data, "posegraph/*.g2o")))
