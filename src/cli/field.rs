@@ -39,8 +39,13 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     offset: Option<String>,
     /// Plane segment length for the graph (m); `inf` for one plane per side.
+    /// The longest one where segments follow the row's bend.
     #[arg(long, default_value_t = 5.0)]
     segment_m: f64,
+    /// Shorten the segments where the row bends, so each flat plane stays
+    /// within 1 cm of it; `false` keeps every segment at --segment-m.
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
+    follow_bend: bool,
     /// Make each camera's mounting a variable (`e<camera>`) held by a prior.
     #[arg(long)]
     refine_extrinsics: bool,
@@ -64,6 +69,11 @@ pub struct SimulateArgs {
     /// the IMU's accelerometer (roll and pitch); `false` leaves them out.
     #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
     gravity: bool,
+    /// Move each SfM distance from the stems' facing surface (where the features
+    /// are) back to their axes, by π/4 of the stems' radius read from the boxes'
+    /// widths; `false` keeps the features' distance, as the paper does.
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
+    stem_offset: bool,
     /// What a box cut by the left or right image border measures: the uncut
     /// edge less half its track's median width (the default), or its centre.
     #[arg(long, value_enum, default_value = "uncut-edge")]
@@ -252,10 +262,12 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
     };
     let options = BuilderOptions {
         segment_m: args.segment_m,
+        segments_follow_bend: args.follow_bend,
         refine_extrinsics: args.refine_extrinsics,
         odometry_scale_sigma: (args.odometry_scale > 0.0).then_some(args.odometry_scale),
         pose_graph_start: args.pose_graph_start,
         gravity: args.gravity,
+        stem_surface_offset: args.stem_offset,
         cut_boxes: match args.cut_boxes {
             CutBoxesArg::UncutEdge => CutBoxes::UncutEdge,
             CutBoxesArg::Centre => CutBoxes::Centre,

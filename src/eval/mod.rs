@@ -58,6 +58,14 @@ pub struct Metrics {
     /// Median horizontal 1-σ, √(σx² + σy²), of the matched stalks (cm).
     #[serde(default = "nan")]
     pub sigma_h_cm: f64,
+    /// The configuration's estimate of the odometry's scale error, in the
+    /// truth's convention (odometry path ÷ true path − 1): 1/(1 + k0) − 1 where
+    /// the result has the scale variable `k0`.
+    #[serde(default)]
+    pub odometry_scale: Option<f64>,
+    /// The run's true odometry scale error (`truth.json`), where it records one.
+    #[serde(default)]
+    pub odometry_scale_true: Option<f64>,
     /// Every matched stalk's error, in the order along the row.
     #[serde(skip)]
     pub stalks: Vec<StalkError>,
@@ -230,6 +238,11 @@ pub fn evaluate(map: &MapResult, graph: &GraphFile, truth: &Truth) -> Result<Met
         estimates,
         matched,
         true_seen: seen.len(),
+        odometry_scale: map
+            .scalars
+            .get(&crate::frontend::builder::ODOMETRY_SCALE.key().to_string())
+            .map(|k0| 1.0 / (1.0 + k0) - 1.0),
+        odometry_scale_true: truth.odometry_scale_error,
     })
 }
 

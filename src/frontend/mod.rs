@@ -5,7 +5,9 @@
 //! - [`builder`]: the one place measurements become factors, stage by stage.
 //! - [`initializer`]: the paper's estimator, the initial values and `--config paper`.
 //! - [`sfm_distance`], [`convex_distance`]: the corn plane's distance from SfM.
+//! - [`stem_surface`]: the SfM distance moved from the stems' facing surface to their axes.
 //! - [`cut_boxes`]: the axis of a box cut by the image border.
+//! - [`row_bend`]: how sharply the row bends, and the plane segment length that follows it.
 //! - [`camera`]: pinhole cameras on the body (defined in [`crate::graph::camera`]).
 //! - [`observations`]: the measurements of one field run, as plain values.
 //! - [`gravity`]: the body's up direction at keyframes from the accelerometer.
@@ -19,7 +21,9 @@ pub mod gravity;
 pub mod ground_plane;
 pub mod initializer;
 pub mod observations;
+pub mod row_bend;
 pub mod sfm_distance;
+pub mod stem_surface;
 
 pub use crate::graph::camera::{Camera, Intrinsics};
 pub use observations::Measurements;

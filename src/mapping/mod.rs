@@ -34,8 +34,34 @@ pub use build::{build_graph, pose_graph_start};
 pub const RESULT_FORMAT: &str = "rowslam-result";
 pub const RESULT_VERSION: u32 = 1;
 
-/// How many plane-factor σ off its corn plane an estimate may sit and still be a stalk.
+/// How many σ off its corn plane an estimate may sit and still be a stalk, σ
+/// being the run's own scatter of the stalks about their planes
+/// ([`off_plane_scatter`]).
 pub const REJECT_SIGMAS: f64 = 3.0;
+
+/// Fewest stalks whose scatter about their planes is estimated; with fewer, the
+/// `stalk_on_plane` records' σ stands in.
+pub const MIN_SCATTER_STALKS: usize = 20;
+
+/// The scatter (1-σ, m) of the stalks about their corn planes, estimated
+/// robustly from the solution: 1.4826 × the median absolute distance (the MAD
+/// about the plane that the solve fits through them; Rousseeuw & Croux 1993),
+/// so a field's weed stems between the rows or a planter's wider scatter than
+/// the records' fixed σ do not decide it. `None` below [`MIN_SCATTER_STALKS`].
+pub fn off_plane_scatter(distances: &[f64]) -> Option<f64> {
+    if distances.len() < MIN_SCATTER_STALKS {
+        return None;
+    }
+    let mut abs: Vec<f64> = distances.iter().map(|d| d.abs()).collect();
+    abs.sort_by(f64::total_cmp);
+    let n = abs.len();
+    let median = if n % 2 == 1 {
+        abs[n / 2]
+    } else {
+        0.5 * (abs[n / 2 - 1] + abs[n / 2])
+    };
+    (median > 0.0).then_some(1.4826 * median)
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -176,9 +202,14 @@ pub struct MapResult {
     pub stalks: Vec<StalkEstimate>,
     /// Joint only: estimates left out of the map because they sit farther than
     /// `REJECT_SIGMAS` σ from their corn plane after the solve (weed stems, which
-    /// grow between the rows; a stalk's lateral scatter is the plane factor's σ).
+    /// grow between the rows), σ being `off_plane_sigma_m`.
     #[serde(default)]
     pub rejected: Vec<StalkEstimate>,
+    /// Joint only: the stalks' scatter about their corn planes that the
+    /// rejection used (m): the solution's robust estimate ([`off_plane_scatter`]),
+    /// or the `stalk_on_plane` records' σ with too few stalks to tell.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub off_plane_sigma_m: Option<f64>,
     pub solve: Option<SolveSummary>,
     /// Cost ½Σρ per factor kind at the result (selected factors).
     pub cost_by_kind: BTreeMap<String, f64>,
@@ -434,6 +465,7 @@ fn empty_result(graph_name: &str, config: Config, selection: &GraphSelection) ->
         extrinsics: Vec::new(),
         stalks: Vec::new(),
         rejected: Vec::new(),
+        off_plane_sigma_m: None,
         solve: None,
         cost_by_kind: BTreeMap::new(),
         solve_seconds: 0.0,
@@ -506,6 +538,17 @@ fn joint(
         values.insert_value(k, *v);
     }
     let plane_of = stalk_plane_keys(file);
+    let distances: Vec<f64> = values
+        .iter()
+        .filter_map(|(k, v)| match v {
+            Value::Point3(s) if k.letter() == 's' => {
+                off_plane_distance(&values, plane_of.get(&k), s)
+            }
+            _ => None,
+        })
+        .collect();
+    let scatter = off_plane_scatter(&distances);
+    result.off_plane_sigma_m = scatter.or_else(|| plane_of.values().next().map(|p| p.1));
     for (k, v) in values.iter() {
         match (k.letter(), v) {
             ('x', _) => result.poses.extend(record(k, v)),
@@ -543,12 +586,8 @@ fn joint(
                 };
                 // Weed stems grow between the rows: an estimate too far from its
                 // corn plane is left out of the map.
-                let off_plane = plane_of
-                    .get(&k)
-                    .and_then(|(pk, sigma)| match values.value(*pk) {
-                        Some(Value::Plane3(plane)) => Some(plane.distance(s).abs() / sigma),
-                        _ => None,
-                    });
+                let off_plane = off_plane_distance(&values, plane_of.get(&k), s)
+                    .map(|d| d.abs() / scatter.unwrap_or(plane_of[&k].1));
                 if off_plane.is_some_and(|z| z > REJECT_SIGMAS) {
                     result.rejected.push(estimate);
                 } else {
@@ -559,6 +598,14 @@ fn joint(
         }
     }
     Ok(())
+}
+
+/// The signed distance of stalk `s` from its corn plane, where it has one.
+fn off_plane_distance(values: &Values, plane: Option<&(Key, f64)>, s: &Vector3<f64>) -> Option<f64> {
+    match values.value(plane?.0) {
+        Some(Value::Plane3(p)) => Some(p.distance(s)),
+        _ => None,
+    }
 }
 
 /// Parses `--disable` names.

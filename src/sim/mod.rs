@@ -100,8 +100,11 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<SimulatedRun, SimError
             .map(|d| d.keyframe)
             .collect(),
         seed: Some(seed),
+        odometry_scale_error: None,
         frames: Vec::new(),
     };
+    truth.odometry_scale_error =
+        Truth::odometry_scale_error_of(&sensed.measurements.odometry, &truth.trajectory);
     let mut measurements = sensed.measurements;
     let offset = Vector3::from(scenario.run.offset);
     shift(&mut truth, &mut measurements, offset);

@@ -4,6 +4,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 pub use crate::geo::GeoOrigin;
+use crate::frontend::observations::Odometry;
 use crate::graph::io::PoseRecord;
 
 pub const TRUTH_FORMAT: &str = "rowslam-truth";
@@ -30,6 +31,10 @@ pub struct Truth {
     /// `scenario.toml`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
+    /// The odometry's true scale error: its path length over the true path
+    /// length between the same keyframes, less 1 (+0.015: it reads 1.5 % long).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub odometry_scale_error: Option<f64>,
     /// Rendered runs: world_from_body at every camera frame of the bag.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub frames: Vec<TrueFrame>,
@@ -59,6 +64,18 @@ pub struct TrueStalk {
 }
 
 impl Truth {
+    /// Σ‖t_odometry‖ / Σ‖t_true‖ − 1 over the odometry records; `None` without any
+    /// (or with no true motion between them).
+    pub fn odometry_scale_error_of(odometry: &[Odometry], trajectory: &[PoseRecord]) -> Option<f64> {
+        let (mut measured, mut travelled) = (0.0, 0.0);
+        for o in odometry {
+            let (a, b) = (trajectory.get(o.from)?, trajectory.get(o.to)?);
+            measured += Vector3::from(o.relative.translation).norm();
+            travelled += (Vector3::from(b.translation) - Vector3::from(a.translation)).norm();
+        }
+        (travelled > 0.0).then(|| measured / travelled - 1.0)
+    }
+
     /// Reads a truth file, its format and version checked before the body.
     pub fn read(path: &std::path::Path) -> Result<Truth, crate::graph::io::VersionedError> {
         crate::graph::io::read_versioned(path, TRUTH_FORMAT, TRUTH_VERSION)

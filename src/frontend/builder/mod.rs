@@ -48,6 +48,9 @@ pub struct BuildReport {
     pub sfm_estimates: usize,
     pub sfm_small_translation: usize,
     pub sfm_no_consensus: usize,
+    /// Per side camera, the stems' median radius the SfM distances were moved
+    /// back to the axes by (m); `None` where not estimated.
+    pub stem_radius_m: Vec<Option<f64>>,
     /// The joint solve starts from the pose-graph solution.
     pub pose_graph_start: bool,
 }

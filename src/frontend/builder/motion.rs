@@ -5,6 +5,7 @@
 use super::{BuildError, BuilderOptions, ODOMETRY_SCALE};
 use crate::frontend::initializer::{self, InitError};
 use crate::frontend::observations::Measurements;
+use crate::frontend::row_bend;
 use crate::graph::io::{GraphFile, Measurement};
 use crate::graph::key::X;
 use crate::graph::{FactorKind, Value, SE3};
@@ -63,8 +64,34 @@ pub(super) fn add_odometry(
     let poses: Vec<SE3> = (0..m.keyframe_stamps.len())
         .map(|i| chain.get(&x(i)).copied().ok_or(InitError::Unreached(x(i))))
         .collect::<Result<_, _>>()?;
-    let segment = segments(&poses, options.segment_m)?;
+    let segment_m = if options.segments_follow_bend {
+        bend_segment_length(m, &poses, options.segment_m)
+    } else {
+        options.segment_m
+    };
+    let segment = segments(&poses, segment_m)?;
     Ok((poses, segment))
+}
+
+/// The segment length that keeps each flat plane within a centimetre of a
+/// bending row ([`row_bend`]), at most `longest`.
+fn bend_segment_length(m: &Measurements, poses: &[SE3], longest: f64) -> f64 {
+    if !longest.is_finite() {
+        return longest;
+    }
+    let front = m.front.body_from_camera().map(|b| b.rotation);
+    let mut row_in_body = vec![None; poses.len()];
+    for o in &m.corn_lines {
+        if let (Some(slot), Some(r)) = (row_in_body.get_mut(o.keyframe), front) {
+            let d = r.act(&o.direction);
+            // A PCA's direction comes up to sign: forward, as the model has it.
+            *slot = Some(if d.x >= 0.0 { d } else { -d });
+        }
+    }
+    match row_bend::curvature(&row_bend::row_headings(poses, &row_in_body)) {
+        Some(k) => row_bend::segment_length(k, longest),
+        None => longest,
+    }
 }
 
 /// Segment of each keyframe: path length along the odometry chain / segment_m.

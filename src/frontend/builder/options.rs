@@ -9,7 +9,12 @@ use crate::graph::RobustKernel;
 #[derive(Clone, Debug, PartialEq)]
 pub struct BuilderOptions {
     /// Length of path per plane segment (m); `f64::INFINITY` for one plane per side.
+    /// With `segments_follow_bend`, the longest segment.
     pub segment_m: f64,
+    /// Shorten the segments where the row bends, so a flat plane stays within
+    /// 1 cm of it ([`crate::frontend::row_bend`]): at a 60 m radius ≈ 2.5 m; straight
+    /// rows keep `segment_m`.
+    pub segments_follow_bend: bool,
     /// Tracks with fewer boxes are left out (a single view has no parallax).
     pub min_track_length: usize,
     /// The field's nominal row spacing (m), for the parallel-planes factor.
@@ -41,6 +46,10 @@ pub struct BuilderOptions {
     pub cut_boxes: CutBoxes,
     pub sfm_kernel: Option<RobustKernel>,
     pub sfm: SfmOptions,
+    /// Move each SfM distance from the stems' facing surface, where the
+    /// features are, back to their axes: by π/4 of the stems' median radius,
+    /// read from the boxes' widths ([`crate::frontend::stem_surface`]).
+    pub stem_surface_offset: bool,
     /// With `Some(σ)`, the odometry's scale error is a variable `k0` (translation
     /// × (1 + k0)) with a zero-mean prior of this 1-σ; `None` keeps it fixed at 0.
     /// Default 3 %: wheel odometry's scale is off by a percent or two, which over
@@ -88,6 +97,7 @@ impl Default for BuilderOptions {
     fn default() -> Self {
         BuilderOptions {
             segment_m: 5.0,
+            segments_follow_bend: true,
             min_track_length: 2,
             row_spacing_m: Some(0.76),
             stalk_on_plane_sigma: 0.03,
@@ -100,6 +110,7 @@ impl Default for BuilderOptions {
             cut_boxes: CutBoxes::UncutEdge,
             sfm_kernel: Some(RobustKernel::Huber(1.345)),
             sfm: SfmOptions::default(),
+            stem_surface_offset: true,
             sfm_estimator: SfmEstimator::Ransac,
             odometry_scale_sigma: Some(DEFAULT_ODOMETRY_SCALE_SIGMA),
             refine_extrinsics: false,

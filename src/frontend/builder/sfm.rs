@@ -9,7 +9,7 @@ use nalgebra::Vector3;
 
 use super::{corn_key, BuildError, BuildReport, BuilderOptions, SfmEstimator};
 use crate::frontend::convex_distance::{solve_segments, ConvexOptions, DistanceRow};
-use crate::frontend::initializer;
+use crate::frontend::{initializer, stem_surface};
 use crate::frontend::observations::{FrameMatches, Measurements};
 use crate::frontend::sfm_distance::{
     estimate_plane_distance, linearized_rows, SfmError, SfmOptions,
@@ -52,6 +52,7 @@ pub(super) fn add_plane_distances(
         SfmEstimator::Ransac => BTreeMap::new(),
     };
     let mut convex_pairs: BTreeMap<usize, Vec<ConvexPair>> = BTreeMap::new();
+    let mut estimates: Vec<PairDistance> = Vec::new();
     for (f, g) in m.matches.iter().zip(&geometries) {
         let Some((n_frame, world_from_a, b_from_a)) = *g else {
             continue;
@@ -67,6 +68,7 @@ pub(super) fn add_plane_distances(
             None => (n_frame, world_from_a.translation),
         };
         let n_a = world_from_a.rotation.inverse().act(&n_world);
+        let up_a = world_from_a.rotation.inverse().act(&Vector3::z());
         let k = m.sides[f.camera].intrinsics;
         let (r, c) = (b_from_a.rotation.matrix(), &b_from_a.translation);
         let result = match options.sfm_estimator {
@@ -76,6 +78,8 @@ pub(super) fn add_plane_distances(
                 linearized_rows(&f.pairs, &k, r, c, &n_a, &options.sfm).map(|(d0, rows)| {
                     convex_pairs.entry(f.camera).or_default().push(ConvexPair {
                         pair,
+                        normal_a: n_a,
+                        up_a,
                         normal_dot_centre: n_world.dot(&(world_from_a.translation - anchor)),
                         d0,
                         rows,
@@ -85,10 +89,13 @@ pub(super) fn add_plane_distances(
             }
         };
         match result {
-            Ok(Some((distance, sigma))) => {
-                report.sfm_estimates += 1;
-                add_plane_distance(file, options, sides, &pair, distance, sigma);
-            }
+            Ok(Some((distance, sigma))) => estimates.push(PairDistance {
+                pair,
+                normal_a: n_a,
+                up_a,
+                distance,
+                sigma,
+            }),
             Ok(None) => {}
             Err(SfmError::SmallTranslation { .. }) => report.sfm_small_translation += 1,
             Err(_) => report.sfm_no_consensus += 1,
@@ -98,16 +105,73 @@ pub(super) fn add_plane_distances(
         for pairs in convex_pairs.values() {
             for (pair, distance, sigma) in convex_distances(pairs, &convex, &options.sfm)? {
                 match (distance, sigma) {
-                    (Some(d), Some(s)) => {
-                        report.sfm_estimates += 1;
-                        add_plane_distance(file, options, sides, &pair.pair, d, s);
-                    }
+                    (Some(distance), Some(sigma)) => estimates.push(PairDistance {
+                        pair: pair.pair,
+                        normal_a: pair.normal_a,
+                        up_a: pair.up_a,
+                        distance,
+                        sigma,
+                    }),
                     _ => report.sfm_no_consensus += 1,
                 }
             }
         }
     }
+    let radii = if options.stem_surface_offset {
+        stem_radii(m, &estimates)
+    } else {
+        BTreeMap::new()
+    };
+    for e in &estimates {
+        let distance = match radii.get(&e.pair.camera) {
+            Some(r) => stem_surface::axis_distance(e.distance, *r),
+            None => e.distance,
+        };
+        report.sfm_estimates += 1;
+        add_plane_distance(file, options, sides, &e.pair, distance, e.sigma);
+    }
+    report.stem_radius_m = (0..sides).map(|c| radii.get(&c).copied()).collect();
     Ok(())
+}
+
+/// A frame pair's SfM distance of the features' plane from camera a, its 1-σ,
+/// and the plane's normal in camera a.
+struct PairDistance {
+    pair: FramePair,
+    normal_a: Vector3<f64>,
+    /// The world's up in camera a: the stems' direction.
+    up_a: Vector3<f64>,
+    distance: f64,
+    sigma: f64,
+}
+
+/// Per side camera, the median radius of the stems in its boxes at the frames
+/// with an SfM distance ([`stem_surface`]); boxes cut by the image border are
+/// left out (their width is not the stem's).
+fn stem_radii(m: &Measurements, estimates: &[PairDistance]) -> BTreeMap<usize, f64> {
+    let mut boxes: BTreeMap<(usize, usize), Vec<[f64; 4]>> = BTreeMap::new();
+    for d in &m.detections {
+        boxes.entry((d.camera, d.keyframe)).or_default().push(d.bbox);
+    }
+    let mut radii: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
+    for e in estimates {
+        let camera = e.pair.camera;
+        let k = &m.sides[camera].intrinsics;
+        let focal = stem_surface::Focal { fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy };
+        let width = f64::from(k.width);
+        for b in boxes.get(&(camera, e.pair.frame_a)).into_iter().flatten() {
+            if b[0] <= 1.0 || b[2] >= width - 1.0 {
+                continue;
+            }
+            if let Some(r) = stem_surface::radius_in_box(b, &e.normal_a, e.distance, &e.up_a, &focal) {
+                radii.entry(camera).or_default().push(r);
+            }
+        }
+    }
+    radii
+        .into_iter()
+        .filter_map(|(c, r)| Some((c, stem_surface::median_radius(r)?)))
+        .collect()
 }
 
 /// Per match set: the world corn-plane normal at frame a (from the nearest
@@ -172,6 +236,9 @@ fn segment_sums(
 /// One frame pair's rows for the convex estimator.
 struct ConvexPair {
     pair: FramePair,
+    /// The plane's normal and the world's up in camera a.
+    normal_a: Vector3<f64>,
+    up_a: Vector3<f64>,
     /// n·(c − anchor): the segment plane's offset D gives d_p = n·(c − anchor) + D
     /// at camera 1.
     normal_dot_centre: f64,
