@@ -26,24 +26,39 @@ pub enum CutBoxes {
 const BORDER_PX: f64 = 1.0;
 
 /// For each box [u_min, v_min, u_max, v_max] of one track in an image `width` px
-/// wide: the u of the stalk's axis where the box is cut by the left or right
-/// border and narrower than the track's median uncut box, else None (the box
-/// centre stands). Boxes cut on both sides, and tracks without an uncut box, keep
-/// their centres: there is nothing to measure the width by.
-pub fn uncut_centres(boxes: &[[f64; 4]], width: f64) -> Vec<Option<f64>> {
+/// wide, with `slants[i]` the du/dv of a stem's image at box i
+/// ([`crate::frontend::stem_surface::axis_slant`]; 0 for a level camera): the u of
+/// the stalk's axis where the box is cut by the left or right border and
+/// narrower than the stalk's silhouette there, else None (the box centre
+/// stands). Boxes cut on both sides, and tracks without an uncut box, keep their
+/// centres: there is nothing to measure the width by.
+///
+/// A tilted camera sees a vertical stem slanted toward the vanishing point of
+/// the vertical, the more so the farther from the image centre: its silhouette
+/// spans the axis's own u-extent |slant|·height plus the stem's width. The
+/// track's stem width is its uncut boxes' median width less their slant, and a
+/// cut box's axis is its uncut edge less half the silhouette's width at that box.
+/// Without the slant, the width of the boxes at the image centre would stand for
+/// that of the slanted ones at the border, and every cut box would sit inward of
+/// its axis: on the simulated rows that shrank the row by 5 % when no GNSS held
+/// the scale (docs/results/robustness.md).
+pub fn uncut_centres(boxes: &[[f64; 4]], slants: &[f64], width: f64) -> Vec<Option<f64>> {
     let cut = |b: &[f64; 4]| (b[0] <= BORDER_PX, b[2] >= width - BORDER_PX);
-    let mut widths: Vec<f64> = boxes
+    let slant = |i: usize| slants.get(i).copied().unwrap_or(0.0);
+    let uncut: Vec<(f64, f64, f64)> = boxes
         .iter()
-        .filter(|b| cut(b) == (false, false))
-        .map(|b| b[2] - b[0])
+        .enumerate()
+        .filter(|(_, b)| cut(b) == (false, false))
+        .map(|(i, b)| (b[2] - b[0], slant(i), b[3] - b[1]))
         .collect();
-    widths.sort_by(|a, b| a.partial_cmp(b).unwrap_or(Ordering::Equal));
-    let Some(full) = widths.get(widths.len() / 2).copied() else {
+    let Some(fit) = SilhouetteWidth::fit(&uncut) else {
         return vec![None; boxes.len()];
     };
     boxes
         .iter()
-        .map(|b| {
+        .enumerate()
+        .map(|(i, b)| {
+            let full = fit.width(slant(i), b[3] - b[1]);
             if b[2] - b[0] >= full {
                 return None;
             }
@@ -54,6 +69,54 @@ pub fn uncut_centres(boxes: &[[f64; 4]], width: f64) -> Vec<Option<f64>> {
             }
         })
         .collect()
+}
+
+/// The width of one stalk's silhouette in a box `h` px tall where a vertical
+/// stem's image slants by s (du/dv): its stem width plus the axis's u-extent,
+/// w = stem + |s + lean|·h, `lean` being the stalk's own lean as an image slant
+/// (a stalk leaning along the row adds the same du/dv wherever it is seen).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct SilhouetteWidth {
+    stem: f64,
+    lean: f64,
+}
+
+/// Lean slants tried (du/dv): ±0.3 covers leans of ±17° seen head on.
+const LEAN_STEPS: i32 = 60;
+const LEAN_STEP: f64 = 0.005;
+
+impl SilhouetteWidth {
+    fn width(&self, slant: f64, height: f64) -> f64 {
+        self.stem + (slant + self.lean).abs() * height
+    }
+
+    /// The least-absolute-deviation fit to a track's uncut boxes (width, slant,
+    /// height): for each lean on a grid the median stem width, then the lean of
+    /// least total deviation (the smaller lean on ties: with every box on one
+    /// side of the image the lean and the stem width trade off, and either gives
+    /// the same widths there).
+    fn fit(boxes: &[(f64, f64, f64)]) -> Option<SilhouetteWidth> {
+        if boxes.is_empty() {
+            return None;
+        }
+        let at = |lean: f64| {
+            let mut stems: Vec<f64> = boxes.iter().map(|(w, s, h)| w - (s + lean).abs() * h).collect();
+            stems.sort_by(|a, b| a.partial_cmp(b).unwrap_or(Ordering::Equal));
+            let fit = SilhouetteWidth { stem: stems[stems.len() / 2], lean };
+            let deviation: f64 = boxes.iter().map(|(w, s, h)| (w - fit.width(*s, *h)).abs()).sum();
+            (fit, deviation)
+        };
+        let mut best = at(0.0);
+        for step in 1..=LEAN_STEPS {
+            for lean in [step as f64 * LEAN_STEP, -(step as f64) * LEAN_STEP] {
+                let candidate = at(lean);
+                if candidate.1 < best.1 - 1e-9 {
+                    best = candidate;
+                }
+            }
+        }
+        Some(best.0)
+    }
 }
 
 #[cfg(test)]
@@ -72,7 +135,7 @@ mod tests {
             [620.0, 10.0, 640.0, 400.0], // 10 px hidden on the right
             [0.0, 0.0, 640.0, 480.0],    // cut on both sides
         ];
-        let centres = uncut_centres(&boxes, 640.0);
+        let centres = uncut_centres(&boxes, &[], 640.0);
         assert_eq!(centres[0], Some(12.0 - 15.0));
         assert_eq!(centres[1..4], [None, None, None]);
         assert_eq!(centres[4], Some(620.0 + 15.0));
@@ -86,14 +149,51 @@ mod tests {
             [610.0, 0.0, 639.0, 1.0], // clamped to width − 1, 29 px: cut
             [0.5, 0.0, 40.0, 1.0],    // cut, but wider than the track: kept
         ];
-        let centres = uncut_centres(&boxes, 640.0);
+        let centres = uncut_centres(&boxes, &[], 640.0);
         assert_eq!(centres, vec![None, Some(625.0), None]);
+    }
+
+    /// A stem 20 px wide whose image slants by 0.1 px per row (0.2 at the right
+    /// border): a 100 px tall box at the centre is 30 px wide, an uncut one at the
+    /// border would be 40. The box cut at the right border keeps its left edge,
+    /// and its axis is 20 px right of it, not the 15 the central width says.
+    #[test]
+    fn a_slanted_stem_is_centred_from_its_uncut_edge_by_its_own_width() {
+        let boxes = [
+            [300.0, 100.0, 330.0, 200.0], // uncut, slant 0.1
+            [400.0, 100.0, 432.0, 200.0], // uncut, slant 0.12
+            [610.0, 100.0, 640.0, 200.0], // cut on the right, slant 0.2
+        ];
+        let centres = uncut_centres(&boxes, &[0.1, 0.12, -0.2], 640.0);
+        assert_eq!(centres[..2], [None, None]);
+        assert!((centres[2].unwrap() - (610.0 + 20.0)).abs() < 1e-9);
+    }
+
+    /// A leaning stalk adds its own slant: boxes on both sides of the image tell
+    /// it from the stem's width.
+    #[test]
+    fn a_leaning_stalk_is_centred_by_its_own_slant() {
+        let (stem, lean, h) = (20.0, 0.05, 100.0);
+        let slants = [-0.15, -0.05, 0.05, 0.15, 0.2];
+        let mut boxes: Vec<[f64; 4]> = slants[..4]
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let w = stem + (s + lean).abs() * h;
+                let u0 = 100.0 + 120.0 * i as f64;
+                [u0, 100.0, u0 + w, 100.0 + h]
+            })
+            .collect();
+        boxes.push([620.0, 100.0, 640.0, 100.0 + h]); // cut on the right
+        let centres = uncut_centres(&boxes, &slants, 640.0);
+        let full = stem + (0.2 + lean) * h;
+        assert!((centres[4].unwrap() - (620.0 + 0.5 * full)).abs() < 1e-6, "{:?}", centres[4]);
     }
 
     #[test]
     fn a_track_without_uncut_boxes_keeps_its_centres() {
         let boxes = [[0.0, 0.0, 10.0, 1.0], [630.0, 0.0, 640.0, 1.0]];
-        assert_eq!(uncut_centres(&boxes, 640.0), vec![None, None]);
-        assert!(uncut_centres(&[], 640.0).is_empty());
+        assert_eq!(uncut_centres(&boxes, &[], 640.0), vec![None, None]);
+        assert!(uncut_centres(&[], &[], 640.0).is_empty());
     }
 }

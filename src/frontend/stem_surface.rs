@@ -44,14 +44,25 @@ pub fn radius_in_box(bbox: &[f64; 4], normal: &Vector3<f64>, distance: f64, up: 
         return None;
     }
     let depth = distance.abs() / along;
-    // The axis's slant du/dv at the centre, from two of its points.
-    let (p, q) = (ray * depth, ray * depth + up * 0.05);
-    let project = |x: &Vector3<f64>| (k.fx * x.x / x.z, k.fy * x.y / x.z);
-    let ((pu, pv), (qu, qv)) = (project(&p), project(&q));
-    let slant = if (qv - pv).abs() > 1e-9 { (qu - pu) / (qv - pv) } else { 0.0 };
+    let slant = axis_slant(k, up, centre);
     let stem_px = (bbox[2] - bbox[0]) - (slant * (bbox[3] - bbox[1])).abs();
     let radius = stem_px * depth / (2.0 * k.fx);
     (radius.is_finite() && radius > 0.0).then_some(radius)
+}
+
+/// du/dv of the image of a stem standing along `up` (camera frame) through
+/// `pixel`: the line toward the vertical's vanishing point. From the ray's
+/// point p at depth 1, d/dε of the projection of p + ε·up at ε = 0. Zero where
+/// the stem's image runs along a row (no vertical extent to measure).
+pub fn axis_slant(k: &Focal, up: &Vector3<f64>, pixel: [f64; 2]) -> f64 {
+    let (x, y) = ((pixel[0] - k.cx) / k.fx, (pixel[1] - k.cy) / k.fy);
+    let du = k.fx * (up.x - x * up.z);
+    let dv = k.fy * (up.y - y * up.z);
+    if dv.abs() > 1e-9 * du.abs().max(1.0) {
+        du / dv
+    } else {
+        0.0
+    }
 }
 
 /// The median of the radii, robust to occluded (narrower) and merged (wider) boxes.
@@ -89,6 +100,21 @@ mod tests {
         assert!((mean_offset / r - MEAN_SURFACE_OFFSET).abs() < 1e-4);
         let d = -0.3;
         assert!((axis_distance(d, r) - (d - MEAN_SURFACE_OFFSET * r)).abs() < 1e-15);
+    }
+
+    /// The slant against the projection of two points of a vertical axis.
+    #[test]
+    fn the_slant_is_that_of_two_projected_axis_points() {
+        let k = Focal { fx: 615.0, fy: 600.0, cx: 320.0, cy: 240.0 };
+        let t: f64 = 0.4;
+        let up = Vector3::new(0.0, -t.cos(), t.sin());
+        let p = Vector3::new(0.1, 0.05, 0.4);
+        let q = p + up * 1e-6;
+        let project = |x: &Vector3<f64>| [k.fx * x.x / x.z + k.cx, k.fy * x.y / x.z + k.cy];
+        let (a, b) = (project(&p), project(&q));
+        let expected = (b[0] - a[0]) / (b[1] - a[1]);
+        assert!((axis_slant(&k, &up, a) - expected).abs() < 1e-6, "{expected}");
+        assert!(expected.abs() > 0.01);
     }
 
     #[test]

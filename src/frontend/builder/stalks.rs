@@ -6,19 +6,23 @@ use std::collections::BTreeMap;
 
 use super::{BuildReport, BuilderOptions};
 use crate::frontend::cut_boxes::{uncut_centres, CutBoxes};
-use crate::frontend::observations::Measurements;
+use crate::frontend::observations::{Detection, Measurements};
+use crate::frontend::stem_surface::{axis_slant, Focal};
 use crate::graph::io::{GraphFile, Measurement};
 use crate::graph::key::{G, S, X};
-use crate::graph::{FactorKind, Key};
+use crate::graph::{FactorKind, Key, SE3};
+use nalgebra::Vector3;
 
 /// Adds the detections; returns each stalk's segment and side camera.
 pub(super) fn add_detections(
     file: &mut GraphFile,
     m: &Measurements,
     options: &BuilderOptions,
+    chain: &[SE3],
     segment: &[u64],
     report: &mut BuildReport,
 ) -> BTreeMap<Key, (u64, usize)> {
+    let up = up_in_body(m, chain);
     let mut tracks: BTreeMap<(usize, u64), Vec<usize>> = BTreeMap::new();
     for (i, d) in m.detections.iter().enumerate() {
         tracks.entry((d.camera, d.track)).or_default().push(i);
@@ -40,7 +44,11 @@ pub(super) fn add_detections(
         let centres = match options.cut_boxes {
             CutBoxes::UncutEdge => {
                 let boxes: Vec<[f64; 4]> = dets.iter().map(|&i| m.detections[i].bbox).collect();
-                uncut_centres(&boxes, f64::from(m.sides[camera].intrinsics.width))
+                let slants: Vec<f64> = dets
+                    .iter()
+                    .map(|&i| box_slant(m, &up, &m.detections[i]))
+                    .collect();
+                uncut_centres(&boxes, &slants, f64::from(m.sides[camera].intrinsics.width))
             }
             CutBoxes::Centre => vec![None; dets.len()],
         };
@@ -65,4 +73,32 @@ pub(super) fn add_detections(
         }
     }
     stalk_segment
+}
+
+/// The world's up in the body frame at each keyframe: the accelerometer's, where
+/// the keyframe has a gravity observation, else the odometry chain's.
+fn up_in_body(m: &Measurements, chain: &[SE3]) -> Vec<Vector3<f64>> {
+    let mut up: Vec<Vector3<f64>> = chain
+        .iter()
+        .map(|x| x.rotation.inverse().act(&Vector3::z()))
+        .collect();
+    for g in &m.gravity {
+        if let (Some(slot), Some(u)) = (up.get_mut(g.keyframe), g.up.try_normalize(1e-12)) {
+            *slot = u;
+        }
+    }
+    up
+}
+
+/// du/dv of a vertical stem's image at the centre of detection `d`'s box.
+fn box_slant(m: &Measurements, up: &[Vector3<f64>], d: &Detection) -> f64 {
+    let side = &m.sides[d.camera];
+    let (Some(mount), Some(up_body)) = (side.body_from_camera(), up.get(d.keyframe)) else {
+        return 0.0;
+    };
+    let k = &side.intrinsics;
+    let focal = Focal { fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy };
+    let up_camera = mount.rotation.inverse().act(up_body);
+    let b = d.bbox;
+    axis_slant(&focal, &up_camera, [0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3])])
 }
