@@ -647,3 +647,86 @@ fn the_odometry_scale_variable_recovers_the_scale_error() {
         Err(BuildError::BadOptions(_))
     ));
 }
+
+/// truth.json's odometry scale error is the simulated one: the odometry reads
+/// 1.015 × the true distance, so its path is 1.5 % long.
+#[test]
+fn the_truth_records_the_odometry_scale_error() {
+    let r = sim(
+        "conventional",
+        3,
+        20.0,
+        &["odometry.scale_random_walk_per_sqrt_m=0.0"],
+    );
+    let e = r.truth.odometry_scale_error.unwrap();
+    assert!((e.abs() - 0.015).abs() < 0.002, "{e}");
+}
+
+/// Without GNSS after the first fix, on the preset where nothing is unmodelled
+/// (both rows seen, their spacing known, so the scale is observable), the joint
+/// solve keeps the odometry's scale: the SfM distances are the stems' axes', not
+/// their facing surface's, and the cut boxes are centred by their own width.
+/// Before, the row came out 2.4 % short here.
+#[test]
+fn without_gnss_the_consistent_row_keeps_its_scale() {
+    let r = sim("consistent", 2, 30.0, &["gnss.rate_hz=0.001"]);
+    let (file, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
+    let map = solve(&file, Config::Joint);
+    assert!(
+        map.scalars.contains_key("k0"),
+        "the scale is a variable here"
+    );
+    let m = evaluate(&map, &file, &r.truth).unwrap();
+    let (estimate, truth) = (m.odometry_scale.unwrap(), m.odometry_scale_true.unwrap());
+    assert!(
+        (estimate - truth).abs() < 0.01,
+        "odometry scale {estimate:+.4} vs true {truth:+.4}"
+    );
+    assert!(m.eps1_cm < 0.3, "ε1 {} cm", m.eps1_cm);
+}
+
+/// One side camera and no GNSS after the first fix: nothing but the odometry
+/// measures distance along the row, so the builder keeps its scale; with the
+/// headland fixes the scale is a variable.
+#[test]
+fn the_scale_is_a_variable_only_where_the_run_can_tell_it() {
+    let alone = sim("conventional", 2, 20.0, &["gnss.rate_hz=0.001"]);
+    let (file, _) = build_graph(&alone.measurements, &BuilderOptions::default()).unwrap();
+    assert!(!file.variables.iter().any(|v| v.key == "k0"));
+    let map = solve(&file, Config::Joint);
+    let m = evaluate(&map, &file, &alone.truth).unwrap();
+    assert_eq!(m.odometry_scale, None);
+    let fixed = sim("conventional", 2, 20.0, &[]);
+    let (file, _) = build_graph(&fixed.measurements, &BuilderOptions::default()).unwrap();
+    assert!(file.variables.iter().any(|v| v.key == "k0"));
+}
+
+/// A row bending at ≈ 53 m radius gets plane segments about half as long as a
+/// straight one (≈ 2.5 m against 5 m) from the same builder options.
+#[test]
+fn plane_segments_follow_a_bending_row() {
+    let segments = |sets: &[&str]| {
+        let r = sim("conventional", 1, 30.0, sets);
+        build_graph(&r.measurements, &BuilderOptions::default())
+            .unwrap()
+            .1
+            .segments as f64
+    };
+    let straight = segments(&["field.curvature_amplitude_m=0.0"]);
+    let bending = segments(&["field.curvature_amplitude_m=0.3"]);
+    assert!(bending >= 1.6 * straight, "{bending} vs {straight}");
+    let fixed = {
+        let r = sim(
+            "conventional",
+            1,
+            30.0,
+            &["field.curvature_amplitude_m=0.3"],
+        );
+        let options = BuilderOptions {
+            segments_follow_bend: false,
+            ..BuilderOptions::default()
+        };
+        build_graph(&r.measurements, &options).unwrap().1.segments as f64
+    };
+    assert!((fixed - straight).abs() <= 1.0, "{fixed} vs {straight}");
+}

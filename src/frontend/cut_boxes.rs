@@ -36,29 +36,33 @@ const BORDER_PX: f64 = 1.0;
 /// A tilted camera sees a vertical stem slanted toward the vanishing point of
 /// the vertical, the more so the farther from the image centre: its silhouette
 /// spans the axis's own u-extent |slant|·height plus the stem's width. The
-/// track's stem width is its uncut boxes' median width less their slant, and a
-/// cut box's axis is its uncut edge less half the silhouette's width at that box.
+/// track's stem width is its uncut boxes' median width less their axes' extent,
+/// and a cut box's axis is its uncut edge less half the silhouette's width there.
+/// (Fitting each stalk's lean as a slant of its own as well fitted the edges'
+/// jitter more than the lean: ε1 0.60 → 0.64 cm with GNSS.)
 /// Without the slant, the width of the boxes at the image centre would stand for
 /// that of the slanted ones at the border, and every cut box would sit inward of
-/// its axis: on the simulated rows that shrank the row by 5 % when no GNSS held
-/// the scale (docs/results/robustness.md).
+/// its axis: with the scale free and no GNSS to hold it, that shrank a simulated
+/// row by 3 % more (docs/results/robustness.md).
 pub fn uncut_centres(boxes: &[[f64; 4]], slants: &[f64], width: f64) -> Vec<Option<f64>> {
     let cut = |b: &[f64; 4]| (b[0] <= BORDER_PX, b[2] >= width - BORDER_PX);
-    let slant = |i: usize| slants.get(i).copied().unwrap_or(0.0);
-    let uncut: Vec<(f64, f64, f64)> = boxes
+    // The axis's own u-extent in box i.
+    let extent = |i: usize, b: &[f64; 4]| slants.get(i).map_or(0.0, |s| s.abs()) * (b[3] - b[1]);
+    let mut stems: Vec<f64> = boxes
         .iter()
         .enumerate()
         .filter(|(_, b)| cut(b) == (false, false))
-        .map(|(i, b)| (b[2] - b[0], slant(i), b[3] - b[1]))
+        .map(|(i, b)| (b[2] - b[0]) - extent(i, b))
         .collect();
-    let Some(fit) = SilhouetteWidth::fit(&uncut) else {
+    stems.sort_by(|a, b| a.partial_cmp(b).unwrap_or(Ordering::Equal));
+    let Some(stem) = stems.get(stems.len() / 2).copied() else {
         return vec![None; boxes.len()];
     };
     boxes
         .iter()
         .enumerate()
         .map(|(i, b)| {
-            let full = fit.width(slant(i), b[3] - b[1]);
+            let full = stem + extent(i, b);
             if b[2] - b[0] >= full {
                 return None;
             }
@@ -69,54 +73,6 @@ pub fn uncut_centres(boxes: &[[f64; 4]], slants: &[f64], width: f64) -> Vec<Opti
             }
         })
         .collect()
-}
-
-/// The width of one stalk's silhouette in a box `h` px tall where a vertical
-/// stem's image slants by s (du/dv): its stem width plus the axis's u-extent,
-/// w = stem + |s + lean|·h, `lean` being the stalk's own lean as an image slant
-/// (a stalk leaning along the row adds the same du/dv wherever it is seen).
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct SilhouetteWidth {
-    stem: f64,
-    lean: f64,
-}
-
-/// Lean slants tried (du/dv): ±0.3 covers leans of ±17° seen head on.
-const LEAN_STEPS: i32 = 60;
-const LEAN_STEP: f64 = 0.005;
-
-impl SilhouetteWidth {
-    fn width(&self, slant: f64, height: f64) -> f64 {
-        self.stem + (slant + self.lean).abs() * height
-    }
-
-    /// The least-absolute-deviation fit to a track's uncut boxes (width, slant,
-    /// height): for each lean on a grid the median stem width, then the lean of
-    /// least total deviation (the smaller lean on ties: with every box on one
-    /// side of the image the lean and the stem width trade off, and either gives
-    /// the same widths there).
-    fn fit(boxes: &[(f64, f64, f64)]) -> Option<SilhouetteWidth> {
-        if boxes.is_empty() {
-            return None;
-        }
-        let at = |lean: f64| {
-            let mut stems: Vec<f64> = boxes.iter().map(|(w, s, h)| w - (s + lean).abs() * h).collect();
-            stems.sort_by(|a, b| a.partial_cmp(b).unwrap_or(Ordering::Equal));
-            let fit = SilhouetteWidth { stem: stems[stems.len() / 2], lean };
-            let deviation: f64 = boxes.iter().map(|(w, s, h)| (w - fit.width(*s, *h)).abs()).sum();
-            (fit, deviation)
-        };
-        let mut best = at(0.0);
-        for step in 1..=LEAN_STEPS {
-            for lean in [step as f64 * LEAN_STEP, -(step as f64) * LEAN_STEP] {
-                let candidate = at(lean);
-                if candidate.1 < best.1 - 1e-9 {
-                    best = candidate;
-                }
-            }
-        }
-        Some(best.0)
-    }
 }
 
 #[cfg(test)]
@@ -167,27 +123,6 @@ mod tests {
         let centres = uncut_centres(&boxes, &[0.1, 0.12, -0.2], 640.0);
         assert_eq!(centres[..2], [None, None]);
         assert!((centres[2].unwrap() - (610.0 + 20.0)).abs() < 1e-9);
-    }
-
-    /// A leaning stalk adds its own slant: boxes on both sides of the image tell
-    /// it from the stem's width.
-    #[test]
-    fn a_leaning_stalk_is_centred_by_its_own_slant() {
-        let (stem, lean, h) = (20.0, 0.05, 100.0);
-        let slants = [-0.15, -0.05, 0.05, 0.15, 0.2];
-        let mut boxes: Vec<[f64; 4]> = slants[..4]
-            .iter()
-            .enumerate()
-            .map(|(i, s)| {
-                let w = stem + (s + lean).abs() * h;
-                let u0 = 100.0 + 120.0 * i as f64;
-                [u0, 100.0, u0 + w, 100.0 + h]
-            })
-            .collect();
-        boxes.push([620.0, 100.0, 640.0, 100.0 + h]); // cut on the right
-        let centres = uncut_centres(&boxes, &slants, 640.0);
-        let full = stem + (0.2 + lean) * h;
-        assert!((centres[4].unwrap() - (620.0 + 0.5 * full)).abs() < 1e-6, "{:?}", centres[4]);
     }
 
     #[test]

@@ -119,13 +119,19 @@ mod tests {
             let along = s / radius;
             let wiggle = 0.05 * (s * 2.0).sin();
             let position = Vector3::new(radius * along.sin(), radius * (1.0 - along.cos()), 0.0);
-            poses.push(SE3::new(SO3::exp(&Vector3::new(0.0, 0.0, along + wiggle)), position));
+            poses.push(SE3::new(
+                SO3::exp(&Vector3::new(0.0, 0.0, along + wiggle)),
+                position,
+            ));
             rows.push(Some(Vector3::new((-wiggle).cos(), (-wiggle).sin(), 0.0)));
         }
         let k = curvature(&row_headings(&poses, &rows)).unwrap();
         assert!((k * radius - 1.0).abs() < 0.01, "κ·R = {}", k * radius);
         let l = segment_length(k, 5.0);
-        assert!((l - (8.0 * SAGITTA_TOLERANCE_M * radius).sqrt()).abs() < 0.05, "{l}");
+        assert!(
+            (l - (8.0 * SAGITTA_TOLERANCE_M * radius).sqrt()).abs() < 0.05,
+            "{l}"
+        );
         assert_eq!(segment_length(0.0, 5.0), 5.0);
         assert_eq!(segment_length(1e-6, 5.0), 5.0);
         assert_eq!(segment_length(10.0, 5.0), SHORTEST_SEGMENT_M);

@@ -36,7 +36,13 @@ pub struct Focal {
 /// A vertical axis seen by a tilted camera projects slanted (toward the vertical
 /// vanishing point), so a box spans the axis's u-extent over its height plus the
 /// stem's width: w = |Δu_axis| + 2·f_x·r/z.
-pub fn radius_in_box(bbox: &[f64; 4], normal: &Vector3<f64>, distance: f64, up: &Vector3<f64>, k: &Focal) -> Option<f64> {
+pub fn radius_in_box(
+    bbox: &[f64; 4],
+    normal: &Vector3<f64>,
+    distance: f64,
+    up: &Vector3<f64>,
+    k: &Focal,
+) -> Option<f64> {
     let centre = [0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3])];
     let ray = Vector3::new((centre[0] - k.cx) / k.fx, (centre[1] - k.cy) / k.fy, 1.0);
     let along = normal.dot(&ray).abs();
@@ -105,7 +111,12 @@ mod tests {
     /// The slant against the projection of two points of a vertical axis.
     #[test]
     fn the_slant_is_that_of_two_projected_axis_points() {
-        let k = Focal { fx: 615.0, fy: 600.0, cx: 320.0, cy: 240.0 };
+        let k = Focal {
+            fx: 615.0,
+            fy: 600.0,
+            cx: 320.0,
+            cy: 240.0,
+        };
         let t: f64 = 0.4;
         let up = Vector3::new(0.0, -t.cos(), t.sin());
         let p = Vector3::new(0.1, 0.05, 0.4);
@@ -113,13 +124,21 @@ mod tests {
         let project = |x: &Vector3<f64>| [k.fx * x.x / x.z + k.cx, k.fy * x.y / x.z + k.cy];
         let (a, b) = (project(&p), project(&q));
         let expected = (b[0] - a[0]) / (b[1] - a[1]);
-        assert!((axis_slant(&k, &up, a) - expected).abs() < 1e-6, "{expected}");
+        assert!(
+            (axis_slant(&k, &up, a) - expected).abs() < 1e-6,
+            "{expected}"
+        );
         assert!(expected.abs() > 0.01);
     }
 
     #[test]
     fn a_box_as_wide_as_its_stem_gives_back_the_radius() {
-        let k = Focal { fx: 615.0, fy: 615.0, cx: 320.0, cy: 240.0 };
+        let k = Focal {
+            fx: 615.0,
+            fy: 615.0,
+            cx: 320.0,
+            cy: 240.0,
+        };
         let (r, depth) = (0.011, 0.4);
         let w = 2.0 * k.fx * r / depth;
         // Straight ahead of a camera whose up is −y: the axis projects vertical.
@@ -137,7 +156,12 @@ mod tests {
     /// edges at both ends) is wider than 2·f·r/z, and the slant is taken off.
     #[test]
     fn the_slant_of_a_vertical_stem_in_a_tilted_camera_is_not_its_width() {
-        let k = Focal { fx: 615.0, fy: 615.0, cx: 320.0, cy: 240.0 };
+        let k = Focal {
+            fx: 615.0,
+            fy: 615.0,
+            cx: 320.0,
+            cy: 240.0,
+        };
         let tilt: f64 = 30f64.to_radians();
         // Camera frame: x right, y down, z forward, pitched down by `tilt`.
         let up = Vector3::new(0.0, -tilt.cos(), tilt.sin());

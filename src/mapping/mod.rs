@@ -36,7 +36,7 @@ pub const RESULT_VERSION: u32 = 1;
 
 /// How many σ off its corn plane an estimate may sit and still be a stalk, σ
 /// being the run's own scatter of the stalks about their planes
-/// ([`off_plane_scatter`]).
+/// ([`off_plane_scatter`]) or the `stalk_on_plane` records' σ, whichever is larger.
 pub const REJECT_SIGMAS: f64 = 3.0;
 
 /// Fewest stalks whose scatter about their planes is estimated; with fewer, the
@@ -206,8 +206,8 @@ pub struct MapResult {
     #[serde(default)]
     pub rejected: Vec<StalkEstimate>,
     /// Joint only: the stalks' scatter about their corn planes that the
-    /// rejection used (m): the solution's robust estimate ([`off_plane_scatter`]),
-    /// or the `stalk_on_plane` records' σ with too few stalks to tell.
+    /// rejection used (m): the solution's robust estimate ([`off_plane_scatter`])
+    /// where it is larger than the `stalk_on_plane` records' σ, else that σ.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub off_plane_sigma_m: Option<f64>,
     pub solve: Option<SolveSummary>,
@@ -548,7 +548,11 @@ fn joint(
         })
         .collect();
     let scatter = off_plane_scatter(&distances);
-    result.off_plane_sigma_m = scatter.or_else(|| plane_of.values().next().map(|p| p.1));
+    let record_sigma = plane_of.values().next().map(|p| p.1);
+    result.off_plane_sigma_m = match (scatter, record_sigma) {
+        (Some(a), Some(b)) => Some(a.max(b)),
+        (a, b) => a.or(b),
+    };
     for (k, v) in values.iter() {
         match (k.letter(), v) {
             ('x', _) => result.poses.extend(record(k, v)),
@@ -587,7 +591,7 @@ fn joint(
                 // Weed stems grow between the rows: an estimate too far from its
                 // corn plane is left out of the map.
                 let off_plane = off_plane_distance(&values, plane_of.get(&k), s)
-                    .map(|d| d.abs() / scatter.unwrap_or(plane_of[&k].1));
+                    .map(|d| d.abs() / scatter.unwrap_or(0.0).max(plane_of[&k].1));
                 if off_plane.is_some_and(|z| z > REJECT_SIGMAS) {
                     result.rejected.push(estimate);
                 } else {
@@ -601,7 +605,11 @@ fn joint(
 }
 
 /// The signed distance of stalk `s` from its corn plane, where it has one.
-fn off_plane_distance(values: &Values, plane: Option<&(Key, f64)>, s: &Vector3<f64>) -> Option<f64> {
+fn off_plane_distance(
+    values: &Values,
+    plane: Option<&(Key, f64)>,
+    s: &Vector3<f64>,
+) -> Option<f64> {
     match values.value(plane?.0) {
         Some(Value::Plane3(p)) => Some(p.distance(s)),
         _ => None,
@@ -621,4 +629,38 @@ pub fn parse_kinds(names: &[String]) -> Result<BTreeSet<FactorKind>, String> {
             })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Normal scatter of 4 cm, then a quarter as many weeds again spread over
+    /// the inter-row: the MAD reads the stalks' 4 cm, and with the weeds grows
+    /// by less than half where the RMS triples.
+    #[test]
+    fn the_off_plane_scatter_reads_the_stalks_past_the_weeds() {
+        // A deterministic normal sample: Box–Muller on a lattice.
+        let mut distances = Vec::new();
+        for i in 0..30 {
+            for j in 0..10 {
+                let (u1, u2) = ((i as f64 + 0.5) / 30.0, (j as f64 + 0.5) / 10.0);
+                let z = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+                distances.push(0.04 * z);
+            }
+        }
+        let stalks = off_plane_scatter(&distances).unwrap();
+        assert!((stalks / 0.04 - 1.0).abs() < 0.06, "{stalks}");
+        distances.extend((0..100).map(|i| -0.38 + 0.76 * (i as f64 + 0.5) / 100.0));
+        let with_weeds = off_plane_scatter(&distances).unwrap();
+        let rms = (distances.iter().map(|d| d * d).sum::<f64>() / distances.len() as f64).sqrt();
+        assert!(
+            with_weeds < 1.45 * 0.04 && rms > 2.5 * 0.04,
+            "{with_weeds} {rms}"
+        );
+        assert_eq!(
+            off_plane_scatter(&distances[..MIN_SCATTER_STALKS - 1]),
+            None
+        );
+    }
 }

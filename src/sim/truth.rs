@@ -3,8 +3,8 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-pub use crate::geo::GeoOrigin;
 use crate::frontend::observations::Odometry;
+pub use crate::geo::GeoOrigin;
 use crate::graph::io::PoseRecord;
 
 pub const TRUTH_FORMAT: &str = "rowslam-truth";
@@ -66,7 +66,10 @@ pub struct TrueStalk {
 impl Truth {
     /// Σ‖t_odometry‖ / Σ‖t_true‖ − 1 over the odometry records; `None` without any
     /// (or with no true motion between them).
-    pub fn odometry_scale_error_of(odometry: &[Odometry], trajectory: &[PoseRecord]) -> Option<f64> {
+    pub fn odometry_scale_error_of(
+        odometry: &[Odometry],
+        trajectory: &[PoseRecord],
+    ) -> Option<f64> {
         let (mut measured, mut travelled) = (0.0, 0.0);
         for o in odometry {
             let (a, b) = (trajectory.get(o.from)?, trajectory.get(o.to)?);

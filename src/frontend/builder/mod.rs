@@ -133,7 +133,8 @@ pub fn build_factors(m: &Measurements, options: &BuilderOptions) -> Result<Facto
     report.segments = segment.last().map_or(0, |k| *k as usize + 1);
     planes::add_plane_observations(&mut file, m, &segment);
     motion::add_gnss_and_gravity(&mut file, m, options);
-    let stalk_segment = stalks::add_detections(&mut file, m, options, &chain, &segment, &mut report);
+    let stalk_segment =
+        stalks::add_detections(&mut file, m, options, &chain, &segment, &mut report);
     sfm::add_plane_distances(&mut file, m, options, &chain, &segment, &mut report)?;
     Ok(Factors {
         file,

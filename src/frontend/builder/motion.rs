@@ -34,8 +34,11 @@ pub(super) fn add_odometry(
         None,
     );
     let scale = ODOMETRY_SCALE.key();
+    let scale_sigma = options
+        .odometry_scale_sigma
+        .filter(|_| scale_observable(m, options));
     for o in &m.odometry {
-        let keys = match options.odometry_scale_sigma {
+        let keys = match scale_sigma {
             Some(_) => vec![x(o.from), x(o.to), scale],
             None => vec![x(o.from), x(o.to)],
         };
@@ -49,7 +52,7 @@ pub(super) fn add_odometry(
             None,
         );
     }
-    if let Some(sigma) = options.odometry_scale_sigma {
+    if let Some(sigma) = scale_sigma {
         file.add(
             FactorKind::OdometryScale,
             &[scale],
@@ -92,6 +95,27 @@ fn bend_segment_length(m: &Measurements, poses: &[SE3], longest: f64) -> f64 {
         Some(k) => row_bend::segment_length(k, longest),
         None => longest,
     }
+}
+
+/// GNSS fixes this far apart (m) hold the odometry's scale to well under a
+/// percent (2 cm fixes: ≈ 0.6 %).
+pub const MIN_GNSS_BASELINE_M: f64 = 5.0;
+
+/// Whether anything but the odometry itself measures distance along the row:
+/// GNSS fixes at least [`MIN_GNSS_BASELINE_M`] apart, or both rows seen with
+/// their spacing known (`plane_parallel`). Otherwise the scale is not
+/// observable: the SfM distances and the boxes' parallax both scale with the
+/// odometry, so a scale variable would be moved only by whatever the model gets
+/// wrong (on weedy rows it collapsed the row to a few percent of its length),
+/// and the odometry's own scale is the best estimate there is.
+fn scale_observable(m: &Measurements, options: &BuilderOptions) -> bool {
+    let both_rows = m.sides.len() >= 2 && options.row_spacing_m.is_some();
+    let gnss_span = m.gnss.first().is_some_and(|first| {
+        m.gnss
+            .iter()
+            .any(|g| (g.position - first.position).norm() >= MIN_GNSS_BASELINE_M)
+    });
+    both_rows || gnss_span
 }
 
 /// Segment of each keyframe: path length along the odometry chain / segment_m.

@@ -51,7 +51,9 @@ pub struct BuilderOptions {
     /// read from the boxes' widths ([`crate::frontend::stem_surface`]).
     pub stem_surface_offset: bool,
     /// With `Some(σ)`, the odometry's scale error is a variable `k0` (translation
-    /// × (1 + k0)) with a zero-mean prior of this 1-σ; `None` keeps it fixed at 0.
+    /// × (1 + k0)) with a zero-mean prior of this 1-σ where the run can tell the
+    /// scale (GNSS fixes ≥ 5 m apart, or both rows with their spacing); `None`
+    /// keeps it fixed at 0, as does a run that cannot tell it.
     /// Default 3 %: wheel odometry's scale is off by a percent or two, which over
     /// a long row the joint solve otherwise pays for by bending the trajectory
     /// (docs/results/field-scale.md).

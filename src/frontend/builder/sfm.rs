@@ -9,11 +9,11 @@ use nalgebra::Vector3;
 
 use super::{corn_key, BuildError, BuildReport, BuilderOptions, SfmEstimator};
 use crate::frontend::convex_distance::{solve_segments, ConvexOptions, DistanceRow};
-use crate::frontend::{initializer, stem_surface};
 use crate::frontend::observations::{FrameMatches, Measurements};
 use crate::frontend::sfm_distance::{
     estimate_plane_distance, linearized_rows, SfmError, SfmOptions,
 };
+use crate::frontend::{initializer, stem_surface};
 use crate::graph::io::{GraphFile, Measurement};
 use crate::graph::key::X;
 use crate::graph::{FactorKind, SE3};
@@ -151,19 +151,29 @@ struct PairDistance {
 fn stem_radii(m: &Measurements, estimates: &[PairDistance]) -> BTreeMap<usize, f64> {
     let mut boxes: BTreeMap<(usize, usize), Vec<[f64; 4]>> = BTreeMap::new();
     for d in &m.detections {
-        boxes.entry((d.camera, d.keyframe)).or_default().push(d.bbox);
+        boxes
+            .entry((d.camera, d.keyframe))
+            .or_default()
+            .push(d.bbox);
     }
     let mut radii: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
     for e in estimates {
         let camera = e.pair.camera;
         let k = &m.sides[camera].intrinsics;
-        let focal = stem_surface::Focal { fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy };
+        let focal = stem_surface::Focal {
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+        };
         let width = f64::from(k.width);
         for b in boxes.get(&(camera, e.pair.frame_a)).into_iter().flatten() {
             if b[0] <= 1.0 || b[2] >= width - 1.0 {
                 continue;
             }
-            if let Some(r) = stem_surface::radius_in_box(b, &e.normal_a, e.distance, &e.up_a, &focal) {
+            if let Some(r) =
+                stem_surface::radius_in_box(b, &e.normal_a, e.distance, &e.up_a, &focal)
+            {
                 radii.entry(camera).or_default().push(r);
             }
         }

@@ -97,8 +97,17 @@ fn box_slant(m: &Measurements, up: &[Vector3<f64>], d: &Detection) -> f64 {
         return 0.0;
     };
     let k = &side.intrinsics;
-    let focal = Focal { fx: k.fx, fy: k.fy, cx: k.cx, cy: k.cy };
+    let focal = Focal {
+        fx: k.fx,
+        fy: k.fy,
+        cx: k.cx,
+        cy: k.cy,
+    };
     let up_camera = mount.rotation.inverse().act(up_body);
     let b = d.bbox;
-    axis_slant(&focal, &up_camera, [0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3])])
+    axis_slant(
+        &focal,
+        &up_camera,
+        [0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3])],
+    )
 }
