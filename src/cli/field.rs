@@ -43,7 +43,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = 5.0)]
     segment_m: f64,
     /// Shorten the segments where the row bends, so each flat plane stays
-    /// within 1 cm of it; `false` keeps every segment at --segment-m.
+    /// within 4 mm of it; `false` keeps every segment at --segment-m.
     #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
     follow_bend: bool,
     /// Make each camera's mounting a variable (`e<camera>`) held by a prior.

@@ -4,7 +4,8 @@
 //! sagitta L²/(8R): the stalks at its middle and ends sit off one flat corn
 //! plane by that much, which the plane factors then read as scatter. So the
 //! segment length is chosen where the sagitta stays within a tolerance,
-//! L = √(8·tol·R), capped by the longest segment asked for.
+//! L = √(8·tol·R), capped by the longest segment asked for; a row whose bend the
+//! data cannot tell from noise keeps the longest.
 //!
 //! The row's heading is the body's (along the odometry chain) plus the row's
 //! direction in the body frame, which the front camera's corn line measures:
@@ -12,7 +13,7 @@
 //! the row bends. The curvature is the median over the run of the heading's
 //! least-squares slope against path length in windows of [`WINDOW_M`], which
 //! averages out the corn lines' noise (straight rows read ≈ 0.0015 /m, a row
-//! bending at 60 m radius ≈ 0.013 /m).
+//! bending at 53 m radius ≈ 0.013 /m and gets 1.6 m segments).
 
 use nalgebra::Vector3;
 
@@ -21,8 +22,15 @@ use crate::graph::SE3;
 /// The path length over which the heading's slope is fitted (m).
 pub const WINDOW_M: f64 = 4.0;
 
-/// The largest sagitta a segment may have (m).
-pub const SAGITTA_TOLERANCE_M: f64 = 0.01;
+/// The largest sagitta a segment may have (m): on simulated rows bending at
+/// 53 m radius, 1.5 m segments (sagitta 0.5 cm) left a third of the absolute
+/// error that 2.5 m ones (1.5 cm) did over that of straight rows.
+pub const SAGITTA_TOLERANCE_M: f64 = 0.004;
+
+/// Rows that bend less than this (1/m) are straight as far as the corn lines can
+/// tell: their heading's slope over a window scatters by ≈ 0.0015 /m on straight
+/// rows, so the row keeps the longest segment.
+pub const STRAIGHT_BELOW: f64 = 0.004;
 
 /// The shortest segment the bend may ask for (m): shorter ones hold too few
 /// stalks to place a plane.
@@ -91,9 +99,9 @@ pub fn curvature(headings: &[(f64, f64)]) -> Option<f64> {
 }
 
 /// The segment length for a row of `curvature` (1/m): √(8·tol/κ), within
-/// [[`SHORTEST_SEGMENT_M`], `longest`].
+/// [[`SHORTEST_SEGMENT_M`], `longest`]; `longest` for a straight row.
 pub fn segment_length(curvature: f64, longest: f64) -> f64 {
-    if !(curvature > 0.0) {
+    if !(curvature >= STRAIGHT_BELOW) {
         return longest;
     }
     (8.0 * SAGITTA_TOLERANCE_M / curvature)
@@ -134,6 +142,7 @@ mod tests {
         );
         assert_eq!(segment_length(0.0, 5.0), 5.0);
         assert_eq!(segment_length(1e-6, 5.0), 5.0);
+        assert_eq!(segment_length(0.9 * STRAIGHT_BELOW, 5.0), 5.0);
         assert_eq!(segment_length(10.0, 5.0), SHORTEST_SEGMENT_M);
     }
 

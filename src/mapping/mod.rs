@@ -12,6 +12,7 @@
 //! factor kind, in the same versioned family as the graph file.
 
 pub mod build;
+pub mod off_plane;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
@@ -33,35 +34,6 @@ pub use build::{build_graph, pose_graph_start};
 
 pub const RESULT_FORMAT: &str = "rowslam-result";
 pub const RESULT_VERSION: u32 = 1;
-
-/// How many σ off its corn plane an estimate may sit and still be a stalk, σ
-/// being the run's own scatter of the stalks about their planes
-/// ([`off_plane_scatter`]) or the `stalk_on_plane` records' σ, whichever is larger.
-pub const REJECT_SIGMAS: f64 = 3.0;
-
-/// Fewest stalks whose scatter about their planes is estimated; with fewer, the
-/// `stalk_on_plane` records' σ stands in.
-pub const MIN_SCATTER_STALKS: usize = 20;
-
-/// The scatter (1-σ, m) of the stalks about their corn planes, estimated
-/// robustly from the solution: 1.4826 × the median absolute distance (the MAD
-/// about the plane that the solve fits through them; Rousseeuw & Croux 1993),
-/// so a field's weed stems between the rows or a planter's wider scatter than
-/// the records' fixed σ do not decide it. `None` below [`MIN_SCATTER_STALKS`].
-pub fn off_plane_scatter(distances: &[f64]) -> Option<f64> {
-    if distances.len() < MIN_SCATTER_STALKS {
-        return None;
-    }
-    let mut abs: Vec<f64> = distances.iter().map(|d| d.abs()).collect();
-    abs.sort_by(f64::total_cmp);
-    let n = abs.len();
-    let median = if n % 2 == 1 {
-        abs[n / 2]
-    } else {
-        0.5 * (abs[n / 2 - 1] + abs[n / 2])
-    };
-    (median > 0.0).then_some(1.4826 * median)
-}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -201,13 +173,13 @@ pub struct MapResult {
     pub extrinsics: Vec<VariableRecord>,
     pub stalks: Vec<StalkEstimate>,
     /// Joint only: estimates left out of the map because they sit farther than
-    /// `REJECT_SIGMAS` σ from their corn plane after the solve (weed stems, which
-    /// grow between the rows), σ being `off_plane_sigma_m`.
+    /// `off_plane::REJECT_SIGMAS` σ from their corn plane after the solve (weed
+    /// stems, which grow between the rows), σ being `off_plane_sigma_m`.
     #[serde(default)]
     pub rejected: Vec<StalkEstimate>,
     /// Joint only: the stalks' scatter about their corn planes that the
-    /// rejection used (m): the solution's robust estimate ([`off_plane_scatter`])
-    /// where it is larger than the `stalk_on_plane` records' σ, else that σ.
+    /// rejection used (m): [`off_plane::planting_sigma`] of the solution's robust
+    /// estimate and the `stalk_on_plane` records' σ.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub off_plane_sigma_m: Option<f64>,
     pub solve: Option<SolveSummary>,
@@ -547,12 +519,11 @@ fn joint(
             _ => None,
         })
         .collect();
-    let scatter = off_plane_scatter(&distances);
-    let record_sigma = plane_of.values().next().map(|p| p.1);
-    result.off_plane_sigma_m = match (scatter, record_sigma) {
-        (Some(a), Some(b)) => Some(a.max(b)),
-        (a, b) => a.or(b),
-    };
+    let scatter = off_plane::scatter(&distances);
+    result.off_plane_sigma_m = plane_of
+        .values()
+        .next()
+        .map(|p| off_plane::planting_sigma(scatter, p.1));
     for (k, v) in values.iter() {
         match (k.letter(), v) {
             ('x', _) => result.poses.extend(record(k, v)),
@@ -590,9 +561,10 @@ fn joint(
                 };
                 // Weed stems grow between the rows: an estimate too far from its
                 // corn plane is left out of the map.
-                let off_plane = off_plane_distance(&values, plane_of.get(&k), s)
-                    .map(|d| d.abs() / scatter.unwrap_or(0.0).max(plane_of[&k].1));
-                if off_plane.is_some_and(|z| z > REJECT_SIGMAS) {
+                let off = off_plane_distance(&values, plane_of.get(&k), s).zip(plane_of.get(&k));
+                if off.is_some_and(|(d, p)| {
+                    off_plane::is_off_plane(d, off_plane::planting_sigma(scatter, p.1))
+                }) {
                     result.rejected.push(estimate);
                 } else {
                     result.stalks.push(estimate);
@@ -629,38 +601,4 @@ pub fn parse_kinds(names: &[String]) -> Result<BTreeSet<FactorKind>, String> {
             })
         })
         .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Normal scatter of 4 cm, then a quarter as many weeds again spread over
-    /// the inter-row: the MAD reads the stalks' 4 cm, and with the weeds grows
-    /// by less than half where the RMS triples.
-    #[test]
-    fn the_off_plane_scatter_reads_the_stalks_past_the_weeds() {
-        // A deterministic normal sample: Box–Muller on a lattice.
-        let mut distances = Vec::new();
-        for i in 0..30 {
-            for j in 0..10 {
-                let (u1, u2) = ((i as f64 + 0.5) / 30.0, (j as f64 + 0.5) / 10.0);
-                let z = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
-                distances.push(0.04 * z);
-            }
-        }
-        let stalks = off_plane_scatter(&distances).unwrap();
-        assert!((stalks / 0.04 - 1.0).abs() < 0.06, "{stalks}");
-        distances.extend((0..100).map(|i| -0.38 + 0.76 * (i as f64 + 0.5) / 100.0));
-        let with_weeds = off_plane_scatter(&distances).unwrap();
-        let rms = (distances.iter().map(|d| d * d).sum::<f64>() / distances.len() as f64).sqrt();
-        assert!(
-            with_weeds < 1.45 * 0.04 && rms > 2.5 * 0.04,
-            "{with_weeds} {rms}"
-        );
-        assert_eq!(
-            off_plane_scatter(&distances[..MIN_SCATTER_STALKS - 1]),
-            None
-        );
-    }
 }

@@ -12,7 +12,7 @@ pub struct BuilderOptions {
     /// With `segments_follow_bend`, the longest segment.
     pub segment_m: f64,
     /// Shorten the segments where the row bends, so a flat plane stays within
-    /// 1 cm of it ([`crate::frontend::row_bend`]): at a 60 m radius ≈ 2.5 m; straight
+    /// 4 mm of it ([`crate::frontend::row_bend`]): at a 53 m radius ≈ 1.6 m; straight
     /// rows keep `segment_m`.
     pub segments_follow_bend: bool,
     /// Tracks with fewer boxes are left out (a single view has no parallax).
