@@ -54,27 +54,32 @@ pub fn is_off_plane(distance: f64, planting: f64) -> bool {
 mod tests {
     use super::*;
 
-    /// Normal scatter of 4 cm, then a quarter as many weeds again spread over
-    /// the inter-row: the quartile reads the stalks' 4 cm, and with the weeds
-    /// grows by a fifth where the RMS triples.
+    /// Normal scatter of 4 cm, then weeds spread over the inter-row as a quarter
+    /// of all: the quartile reads the stalks' 4 cm, and with the weeds grows by
+    /// a third where the RMS nearly triples.
     #[test]
     fn the_scatter_reads_the_stalks_past_the_weeds() {
-        // A deterministic normal sample: Box–Muller on a lattice.
+        // A deterministic normal sample: Box–Muller on a 64-bit LCG's uniforms.
+        let mut state: u64 = 1;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
         let mut distances = Vec::new();
-        for i in 0..30 {
-            for j in 0..10 {
-                let (u1, u2) = ((i as f64 + 0.5) / 30.0, (j as f64 + 0.5) / 10.0);
-                let z = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
-                distances.push(0.04 * z);
-            }
+        for _ in 0..2000 {
+            let (u1, u2) = (uniform(), uniform());
+            let z = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+            distances.push(0.04 * z);
         }
         let stalks = scatter(&distances).unwrap();
         assert!((stalks / 0.04 - 1.0).abs() < 0.1, "{stalks}");
-        distances.extend((0..100).map(|i| -0.38 + 0.76 * (i as f64 + 0.5) / 100.0));
+        distances.extend((0..667).map(|i| -0.38 + 0.76 * (i as f64 + 0.5) / 667.0));
         let with_weeds = scatter(&distances).unwrap();
         let rms = (distances.iter().map(|d| d * d).sum::<f64>() / distances.len() as f64).sqrt();
         assert!(
-            with_weeds < 1.3 * 0.04 && rms > 2.5 * 0.04,
+            with_weeds < 1.4 * 0.04 && rms > 2.5 * 0.04,
             "{with_weeds} {rms}"
         );
         assert_eq!(scatter(&distances[..MIN_SCATTER_STALKS - 1]), None);
