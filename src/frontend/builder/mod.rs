@@ -53,6 +53,9 @@ pub struct BuildReport {
     pub stem_radius_m: Vec<Option<f64>>,
     /// The joint solve starts from the pose-graph solution.
     pub pose_graph_start: bool,
+    /// The odometry's scale is a variable `k0`: asked for, and the run can tell
+    /// it (GNSS fixes ≥ 5 m apart, or both rows with their spacing).
+    pub odometry_scale_variable: bool,
 }
 
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -131,6 +134,10 @@ pub fn build_factors(m: &Measurements, options: &BuilderOptions) -> Result<Facto
     };
     let (chain, segment) = motion::add_odometry(&mut file, m, options)?;
     report.segments = segment.last().map_or(0, |k| *k as usize + 1);
+    report.odometry_scale_variable = file
+        .factors
+        .iter()
+        .any(|r| r.kind == crate::graph::FactorKind::OdometryScale.name());
     planes::add_plane_observations(&mut file, m, &segment);
     motion::add_gnss_and_gravity(&mut file, m, options);
     let stalk_segment =

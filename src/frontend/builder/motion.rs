@@ -76,8 +76,8 @@ pub(super) fn add_odometry(
     Ok((poses, segment))
 }
 
-/// The segment length that keeps each flat plane within a centimetre of a
-/// bending row ([`row_bend`]), at most `longest`.
+/// The segment length that keeps each flat plane within
+/// [`row_bend::SAGITTA_TOLERANCE_M`] of a bending row, at most `longest`.
 fn bend_segment_length(m: &Measurements, poses: &[SE3], longest: f64) -> f64 {
     if !longest.is_finite() {
         return longest;
