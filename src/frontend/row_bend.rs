@@ -17,6 +17,7 @@
 
 use nalgebra::Vector3;
 
+use crate::graph::lie::se2::wrap_angle;
 use crate::graph::SE3;
 
 /// The path length over which the heading's slope is fitted (m).
@@ -56,15 +57,11 @@ pub fn row_headings(poses: &[SE3], row_in_body: &[Option<Vector3<f64>>]) -> Vec<
         let mut heading = w.y.atan2(w.x);
         if let Some(&(_, last)) = out.last() {
             // Unwrap: the heading changes by far less than π between keyframes.
-            heading = last + wrap(heading - last);
+            heading = last + wrap_angle(heading - last);
         }
         out.push((length, heading));
     }
     out
-}
-
-fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
 /// The row's curvature (1/m): the median |slope| of heading against path length

@@ -14,19 +14,12 @@
 
 use std::f64::consts::FRAC_PI_4;
 
-use nalgebra::Vector3;
+use nalgebra::{Vector2, Vector3};
+
+use crate::graph::camera::{box_centre, Intrinsics};
 
 /// The mean offset of a stem's features in front of its axis, in radii.
 pub const MEAN_SURFACE_OFFSET: f64 = FRAC_PI_4;
-
-/// A side camera's intrinsics as the radius needs them (px).
-#[derive(Clone, Copy, Debug)]
-pub struct Focal {
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
-}
 
 /// The radius (m) of the stem in a box `bbox` ([u0, v0, u1, v1], px) whose centre's
 /// ray meets the plane of unit normal `normal` at `distance` (m) from the camera,
@@ -41,16 +34,16 @@ pub fn radius_in_box(
     normal: &Vector3<f64>,
     distance: f64,
     up: &Vector3<f64>,
-    k: &Focal,
+    k: &Intrinsics,
 ) -> Option<f64> {
-    let centre = [0.5 * (bbox[0] + bbox[2]), 0.5 * (bbox[1] + bbox[3])];
-    let ray = Vector3::new((centre[0] - k.cx) / k.fx, (centre[1] - k.cy) / k.fy, 1.0);
+    let centre = box_centre(bbox);
+    let ray = k.ray(&centre);
     let along = normal.dot(&ray).abs();
     if !(along > 1e-6) {
         return None;
     }
     let depth = distance.abs() / along;
-    let slant = axis_slant(k, up, centre);
+    let slant = axis_slant(k, up, &centre);
     let stem_px = (bbox[2] - bbox[0]) - (slant * (bbox[3] - bbox[1])).abs();
     let radius = stem_px * depth / (2.0 * k.fx);
     (radius.is_finite() && radius > 0.0).then_some(radius)
@@ -60,8 +53,9 @@ pub fn radius_in_box(
 /// `pixel`: the line toward the vertical's vanishing point. From the ray's
 /// point p at depth 1, d/dε of the projection of p + ε·up at ε = 0. Zero where
 /// the stem's image runs along a row (no vertical extent to measure).
-pub fn axis_slant(k: &Focal, up: &Vector3<f64>, pixel: [f64; 2]) -> f64 {
-    let (x, y) = ((pixel[0] - k.cx) / k.fx, (pixel[1] - k.cy) / k.fy);
+pub fn axis_slant(k: &Intrinsics, up: &Vector3<f64>, pixel: &Vector2<f64>) -> f64 {
+    let ray = k.ray(pixel);
+    let (x, y) = (ray.x, ray.y);
     let du = k.fx * (up.x - x * up.z);
     let dv = k.fy * (up.y - y * up.z);
     if dv.abs() > 1e-9 * du.abs().max(1.0) {
@@ -111,21 +105,18 @@ mod tests {
     /// The slant against the projection of two points of a vertical axis.
     #[test]
     fn the_slant_is_that_of_two_projected_axis_points() {
-        let k = Focal {
-            fx: 615.0,
+        let k = Intrinsics {
             fy: 600.0,
-            cx: 320.0,
-            cy: 240.0,
+            ..Intrinsics::d435_640x480()
         };
         let t: f64 = 0.4;
         let up = Vector3::new(0.0, -t.cos(), t.sin());
         let p = Vector3::new(0.1, 0.05, 0.4);
         let q = p + up * 1e-6;
-        let project = |x: &Vector3<f64>| [k.fx * x.x / x.z + k.cx, k.fy * x.y / x.z + k.cy];
-        let (a, b) = (project(&p), project(&q));
-        let expected = (b[0] - a[0]) / (b[1] - a[1]);
+        let (a, b) = (k.project(&p).unwrap(), k.project(&q).unwrap());
+        let expected = (b.x - a.x) / (b.y - a.y);
         assert!(
-            (axis_slant(&k, &up, a) - expected).abs() < 1e-6,
+            (axis_slant(&k, &up, &a) - expected).abs() < 1e-6,
             "{expected}"
         );
         assert!(expected.abs() > 0.01);
@@ -133,12 +124,7 @@ mod tests {
 
     #[test]
     fn a_box_as_wide_as_its_stem_gives_back_the_radius() {
-        let k = Focal {
-            fx: 615.0,
-            fy: 615.0,
-            cx: 320.0,
-            cy: 240.0,
-        };
+        let k = Intrinsics::d435_640x480();
         let (r, depth) = (0.011, 0.4);
         let w = 2.0 * k.fx * r / depth;
         // Straight ahead of a camera whose up is −y: the axis projects vertical.
@@ -156,12 +142,7 @@ mod tests {
     /// edges at both ends) is wider than 2·f·r/z, and the slant is taken off.
     #[test]
     fn the_slant_of_a_vertical_stem_in_a_tilted_camera_is_not_its_width() {
-        let k = Focal {
-            fx: 615.0,
-            fy: 615.0,
-            cx: 320.0,
-            cy: 240.0,
-        };
+        let k = Intrinsics::d435_640x480();
         let tilt: f64 = 30f64.to_radians();
         // Camera frame: x right, y down, z forward, pitched down by `tilt`.
         let up = Vector3::new(0.0, -tilt.cos(), tilt.sin());

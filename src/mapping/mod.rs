@@ -510,15 +510,18 @@ fn joint(
         values.insert_value(k, *v);
     }
     let plane_of = stalk_plane_keys(file);
-    let distances: Vec<f64> = values
+    // Each stalk's signed distance from its corn plane and that record's σ.
+    let off_plane_of: BTreeMap<Key, (f64, f64)> = values
         .iter()
         .filter_map(|(k, v)| match v {
             Value::Point3(s) if k.letter() == 's' => {
-                off_plane_distance(&values, plane_of.get(&k), s)
+                let (plane, sigma) = plane_of.get(&k)?;
+                Some((k, (off_plane_distance(&values, *plane, s)?, *sigma)))
             }
             _ => None,
         })
         .collect();
+    let distances: Vec<f64> = off_plane_of.values().map(|(d, _)| *d).collect();
     let scatter = off_plane::scatter(&distances);
     result.off_plane_sigma_m = plane_of
         .values()
@@ -561,9 +564,8 @@ fn joint(
                 };
                 // Weed stems grow between the rows: an estimate too far from its
                 // corn plane is left out of the map.
-                let off = off_plane_distance(&values, plane_of.get(&k), s).zip(plane_of.get(&k));
-                if off.is_some_and(|(d, p)| {
-                    off_plane::is_off_plane(d, off_plane::planting_sigma(scatter, p.1))
+                if off_plane_of.get(&k).is_some_and(|(d, sigma)| {
+                    off_plane::is_off_plane(*d, off_plane::planting_sigma(scatter, *sigma))
                 }) {
                     result.rejected.push(estimate);
                 } else {
@@ -576,13 +578,9 @@ fn joint(
     Ok(())
 }
 
-/// The signed distance of stalk `s` from its corn plane, where it has one.
-fn off_plane_distance(
-    values: &Values,
-    plane: Option<&(Key, f64)>,
-    s: &Vector3<f64>,
-) -> Option<f64> {
-    match values.value(plane?.0) {
+/// The signed distance of stalk `s` from the corn plane `plane`, where that has a value.
+fn off_plane_distance(values: &Values, plane: Key, s: &Vector3<f64>) -> Option<f64> {
+    match values.value(plane) {
         Some(Value::Plane3(p)) => Some(p.distance(s)),
         _ => None,
     }

@@ -160,20 +160,12 @@ fn stem_radii(m: &Measurements, estimates: &[PairDistance]) -> BTreeMap<usize, f
     for e in estimates {
         let camera = e.pair.camera;
         let k = &m.sides[camera].intrinsics;
-        let focal = stem_surface::Focal {
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
-        };
         let width = f64::from(k.width);
         for b in boxes.get(&(camera, e.pair.frame_a)).into_iter().flatten() {
             if b[0] <= 1.0 || b[2] >= width - 1.0 {
                 continue;
             }
-            if let Some(r) =
-                stem_surface::radius_in_box(b, &e.normal_a, e.distance, &e.up_a, &focal)
-            {
+            if let Some(r) = stem_surface::radius_in_box(b, &e.normal_a, e.distance, &e.up_a, k) {
                 radii.entry(camera).or_default().push(r);
             }
         }

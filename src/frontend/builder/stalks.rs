@@ -4,14 +4,16 @@
 
 use std::collections::BTreeMap;
 
+use nalgebra::Vector3;
+
 use super::{BuildReport, BuilderOptions};
 use crate::frontend::cut_boxes::{uncut_centres, CutBoxes};
 use crate::frontend::observations::{Detection, Measurements};
-use crate::frontend::stem_surface::{axis_slant, Focal};
+use crate::frontend::stem_surface::axis_slant;
+use crate::graph::camera::box_centre;
 use crate::graph::io::{GraphFile, Measurement};
 use crate::graph::key::{G, S, X};
 use crate::graph::{FactorKind, Key, SE3};
-use nalgebra::Vector3;
 
 /// Adds the detections; returns each stalk's segment and side camera.
 pub(super) fn add_detections(
@@ -96,18 +98,6 @@ fn box_slant(m: &Measurements, up: &[Vector3<f64>], d: &Detection) -> f64 {
     let (Some(mount), Some(up_body)) = (side.body_from_camera(), up.get(d.keyframe)) else {
         return 0.0;
     };
-    let k = &side.intrinsics;
-    let focal = Focal {
-        fx: k.fx,
-        fy: k.fy,
-        cx: k.cx,
-        cy: k.cy,
-    };
     let up_camera = mount.rotation.inverse().act(up_body);
-    let b = d.bbox;
-    axis_slant(
-        &focal,
-        &up_camera,
-        [0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3])],
-    )
+    axis_slant(&side.intrinsics, &up_camera, &box_centre(&d.bbox))
 }
