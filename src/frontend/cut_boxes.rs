@@ -25,6 +25,12 @@ pub enum CutBoxes {
 /// clamp boxes to [0, width] or to [0, width − 1].
 const BORDER_PX: f64 = 1.0;
 
+/// Whether box [u_min, v_min, u_max, v_max] is cut by the (left, right) border of
+/// an image `width` px wide.
+pub fn cut_sides(b: &[f64; 4], width: f64) -> (bool, bool) {
+    (b[0] <= BORDER_PX, b[2] >= width - BORDER_PX)
+}
+
 /// For each box [u_min, v_min, u_max, v_max] of one track in an image `width` px
 /// wide, with `slants[i]` the du/dv of a stem's image at box i
 /// ([`crate::frontend::stem_surface::axis_slant`]; 0 for a level camera): the u of
@@ -45,7 +51,7 @@ const BORDER_PX: f64 = 1.0;
 /// its axis: with the scale free and no GNSS to hold it, that shrank a simulated
 /// row by 3 % more (docs/results/robustness.md).
 pub fn uncut_centres(boxes: &[[f64; 4]], slants: &[f64], width: f64) -> Vec<Option<f64>> {
-    let cut = |b: &[f64; 4]| (b[0] <= BORDER_PX, b[2] >= width - BORDER_PX);
+    let cut = |b: &[f64; 4]| cut_sides(b, width);
     // The axis's own u-extent in box i.
     let extent = |i: usize, b: &[f64; 4]| slants.get(i).map_or(0.0, |s| s.abs()) * (b[3] - b[1]);
     let mut stems: Vec<f64> = boxes

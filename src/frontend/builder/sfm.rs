@@ -9,6 +9,7 @@ use nalgebra::Vector3;
 
 use super::{corn_key, BuildError, BuildReport, BuilderOptions, SfmEstimator};
 use crate::frontend::convex_distance::{solve_segments, ConvexOptions, DistanceRow};
+use crate::frontend::cut_boxes::cut_sides;
 use crate::frontend::observations::{FrameMatches, Measurements};
 use crate::frontend::sfm_distance::{
     estimate_plane_distance, linearized_rows, SfmError, SfmOptions,
@@ -162,7 +163,7 @@ fn stem_radii(m: &Measurements, estimates: &[PairDistance]) -> BTreeMap<usize, f
         let k = &m.sides[camera].intrinsics;
         let width = f64::from(k.width);
         for b in boxes.get(&(camera, e.pair.frame_a)).into_iter().flatten() {
-            if b[0] <= 1.0 || b[2] >= width - 1.0 {
+            if cut_sides(b, width) != (false, false) {
                 continue;
             }
             if let Some(r) = stem_surface::radius_in_box(b, &e.normal_a, e.distance, &e.up_a, k) {
