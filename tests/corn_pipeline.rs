@@ -141,6 +141,75 @@ fn cut_boxes_measured_from_their_uncut_edge_map_stalks_closer_to_the_truth() {
     assert!(mean(&edge) < 0.95 * mean(&centre), "{edge:?} {centre:?}");
 }
 
+/// On a slope along the row the stems stand on the ground's normal, 4° off
+/// gravity, and their images slant alike. A cut box's centre from its uncut
+/// edge then lands on the stem's projected axis at both image borders (within
+/// the edges' jitter); a stem model along gravity is 6–13 px off.
+#[test]
+fn cut_boxes_centre_on_the_axis_at_both_borders_of_a_slope() {
+    let slope = 4f64.to_radians();
+    let r = sim(
+        "conventional",
+        3,
+        20.0,
+        &[
+            "field.slope_deg=4",
+            "field.slope_azimuth_deg=0",
+            "field.undulation_amplitude_m=0",
+            "field.lean_sd_deg=0",
+            "field.lean_max_deg=0",
+            "detector.occlusion_rate=0",
+        ],
+    );
+    let axis = Vector3::new(-slope.tan(), 0.0, 1.0).normalize();
+    let (file, _) = build_graph(&r.measurements, &BuilderOptions::default()).unwrap();
+    let (mut left, mut right) = (Vec::new(), Vec::new());
+    for f in &file.factors {
+        let Measurement::StalkDetection {
+            camera,
+            frame,
+            detection,
+            bbox,
+            centre_u: Some(u),
+            ..
+        } = f.measurement
+        else {
+            continue;
+        };
+        let Some(Some(id)) = r.truth.detection_stalks.get(detection) else {
+            continue;
+        };
+        let stalk = &r.truth.stalks[*id as usize];
+        let cam = &file.cameras[camera];
+        let k = cam.intrinsics;
+        let world_from_camera = r.truth.trajectory[frame]
+            .to_se3()
+            .unwrap()
+            .compose(&cam.body_from_camera().unwrap());
+        let camera_from_world = world_from_camera.inverse();
+        let foot = camera_from_world.transform_point(&stalk.ground_point);
+        let up = camera_from_world.rotation.act(&axis);
+        // The axis point at the box's mid-height row v: solve for h in
+        // (foot + h·up).y / (foot + h·up).z = (v − cy)/fy.
+        let a = (0.5 * (bbox[1] + bbox[3]) - k.cy) / k.fy;
+        let h = (a * foot.z - foot.y) / (up.y - a * up.z);
+        let q = foot + h * up;
+        let offset = u - (k.fx * q.x / q.z + k.cx);
+        if bbox[0] <= 1.0 {
+            left.push(offset);
+        } else if bbox[2] >= f64::from(k.width) - 1.0 {
+            right.push(offset);
+        }
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    assert!(left.len() > 10 && right.len() > 10, "{} {}", left.len(), right.len());
+    let (l, rt) = (median(left), median(right));
+    assert!(l.abs() < 2.5 && rt.abs() < 2.5, "cut-box centre − axis: left {l:.2} px, right {rt:.2} px");
+}
+
 #[test]
 fn the_consistent_preset_is_recovered_to_its_noise() {
     let r = sim("consistent", 5, 10.0, &[]);

@@ -25,6 +25,7 @@ mod options;
 mod planes;
 mod sfm;
 mod stalks;
+mod stem_axes;
 mod validate;
 
 use std::collections::BTreeMap;
@@ -140,9 +141,10 @@ pub fn build_factors(m: &Measurements, options: &BuilderOptions) -> Result<Facto
         .any(|r| r.kind == crate::graph::FactorKind::OdometryScale.name());
     planes::add_plane_observations(&mut file, m, &segment);
     motion::add_gnss_and_gravity(&mut file, m, options);
+    let stem_up = stem_axes::stem_up_in_body(&file, m, &chain, &segment)?;
     let stalk_segment =
-        stalks::add_detections(&mut file, m, options, &chain, &segment, &mut report);
-    sfm::add_plane_distances(&mut file, m, options, &chain, &segment, &mut report)?;
+        stalks::add_detections(&mut file, m, options, &segment, &stem_up, &mut report);
+    sfm::add_plane_distances(&mut file, m, options, &chain, &segment, &stem_up, &mut report)?;
     Ok(Factors {
         file,
         report,

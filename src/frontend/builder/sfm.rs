@@ -41,6 +41,7 @@ pub(super) fn add_plane_distances(
     options: &BuilderOptions,
     chain: &[SE3],
     segment: &[u64],
+    stem_up: &[Vector3<f64>],
     report: &mut BuildReport,
 ) -> Result<(), BuildError> {
     let sides = m.sides.len();
@@ -69,7 +70,8 @@ pub(super) fn add_plane_distances(
             None => (n_frame, world_from_a.translation),
         };
         let n_a = world_from_a.rotation.inverse().act(&n_world);
-        let up_a = world_from_a.rotation.inverse().act(&Vector3::z());
+        let up_world = chain[f.frame_a].rotation.act(&stem_up[f.frame_a]);
+        let up_a = world_from_a.rotation.inverse().act(&up_world);
         let k = m.sides[f.camera].intrinsics;
         let (r, c) = (b_from_a.rotation.matrix(), &b_from_a.translation);
         let result = match options.sfm_estimator {
@@ -140,7 +142,7 @@ pub(super) fn add_plane_distances(
 struct PairDistance {
     pair: FramePair,
     normal_a: Vector3<f64>,
-    /// The world's up in camera a: the stems' direction.
+    /// The stems' direction in camera a.
     up_a: Vector3<f64>,
     distance: f64,
     sigma: f64,
@@ -239,7 +241,7 @@ fn segment_sums(
 /// One frame pair's rows for the convex estimator.
 struct ConvexPair {
     pair: FramePair,
-    /// The plane's normal and the world's up in camera a.
+    /// The plane's normal and the stems' direction in camera a.
     normal_a: Vector3<f64>,
     up_a: Vector3<f64>,
     /// n·(c − anchor): the segment plane's offset D gives d_p = n·(c − anchor) + D

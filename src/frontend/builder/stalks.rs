@@ -13,18 +13,17 @@ use crate::frontend::stem_surface::axis_slant;
 use crate::graph::camera::box_centre;
 use crate::graph::io::{GraphFile, Measurement};
 use crate::graph::key::{G, S, X};
-use crate::graph::{FactorKind, Key, SE3};
+use crate::graph::{FactorKind, Key};
 
 /// Adds the detections; returns each stalk's segment and side camera.
 pub(super) fn add_detections(
     file: &mut GraphFile,
     m: &Measurements,
     options: &BuilderOptions,
-    chain: &[SE3],
     segment: &[u64],
+    stem_up: &[Vector3<f64>],
     report: &mut BuildReport,
 ) -> BTreeMap<Key, (u64, usize)> {
-    let up = up_in_body(m, chain);
     let mut tracks: BTreeMap<(usize, u64), Vec<usize>> = BTreeMap::new();
     for (i, d) in m.detections.iter().enumerate() {
         tracks.entry((d.camera, d.track)).or_default().push(i);
@@ -48,7 +47,7 @@ pub(super) fn add_detections(
                 let boxes: Vec<[f64; 4]> = dets.iter().map(|&i| m.detections[i].bbox).collect();
                 let slants: Vec<f64> = dets
                     .iter()
-                    .map(|&i| box_slant(m, &up, &m.detections[i]))
+                    .map(|&i| box_slant(m, stem_up, &m.detections[i]))
                     .collect();
                 uncut_centres(&boxes, &slants, f64::from(m.sides[camera].intrinsics.width))
             }
@@ -77,22 +76,8 @@ pub(super) fn add_detections(
     stalk_segment
 }
 
-/// The world's up in the body frame at each keyframe: the accelerometer's, where
-/// the keyframe has a gravity observation, else the odometry chain's.
-fn up_in_body(m: &Measurements, chain: &[SE3]) -> Vec<Vector3<f64>> {
-    let mut up: Vec<Vector3<f64>> = chain
-        .iter()
-        .map(|x| x.rotation.inverse().act(&Vector3::z()))
-        .collect();
-    for g in &m.gravity {
-        if let (Some(slot), Some(u)) = (up.get_mut(g.keyframe), g.up.try_normalize(1e-12)) {
-            *slot = u;
-        }
-    }
-    up
-}
-
-/// du/dv of a vertical stem's image at the centre of detection `d`'s box.
+/// du/dv of a stem's image (standing along `up`, body frame) at the centre of
+/// detection `d`'s box.
 fn box_slant(m: &Measurements, up: &[Vector3<f64>], d: &Detection) -> f64 {
     let side = &m.sides[d.camera];
     let (Some(mount), Some(up_body)) = (side.body_from_camera(), up.get(d.keyframe)) else {
