@@ -3,6 +3,7 @@
 # runs every Rust test in release mode.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+scripts/setup_system.sh
 scripts/setup_python.sh
 # The GTSAM scorer lives in ../shared/bench (beside the project); without it the
 # cross-check test says it is skipped.

@@ -11,8 +11,10 @@
 //! [`schemas`] and the encoders of [`cdr`].
 
 pub mod cdr;
+pub mod image;
 mod mcap_write;
 pub mod schemas;
+pub mod stream;
 pub mod writer;
 
 use std::collections::BTreeMap;
@@ -116,68 +118,55 @@ fn metadata_files(path: &Path) -> Result<Vec<PathBuf>, BagError> {
     Ok(files)
 }
 
-impl Bag {
-    /// Opens an `.mcap` file, or a rosbag2 folder (or its `metadata.yaml`).
-    pub fn open(path: &Path) -> Result<Bag, BagError> {
-        let files = if path.is_dir() {
-            let meta = path.join("metadata.yaml");
-            if meta.exists() {
-                metadata_files(&meta)?
-            } else {
-                let mut mcaps: Vec<PathBuf> = std::fs::read_dir(path)
-                    .map_err(|error| BagError::Io {
-                        path: path.to_path_buf(),
-                        error,
-                    })?
-                    .filter_map(|e| e.ok().map(|e| e.path()))
-                    .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
-                    .collect();
-                mcaps.sort();
-                if mcaps.is_empty() {
-                    return Err(BagError::Metadata {
-                        path: path.to_path_buf(),
-                        message: "no metadata.yaml and no .mcap file in the folder".into(),
-                    });
-                }
-                mcaps
-            }
-        } else if path.file_name().is_some_and(|n| n == "metadata.yaml") {
-            metadata_files(path)?
-        } else {
-            vec![path.to_path_buf()]
-        };
-        let mut messages = Vec::new();
-        for (i, file) in files.iter().enumerate() {
-            let bytes = std::fs::read(file).map_err(|error| BagError::Io {
-                path: file.clone(),
-                error,
-            })?;
-            let mcap_error = |e: mcap::McapError| BagError::Mcap {
-                path: file.clone(),
-                message: e.to_string(),
-            };
-            for m in mcap::MessageStream::new(&bytes).map_err(mcap_error)? {
-                let m = m.map_err(mcap_error)?;
-                messages.push(BagMessage {
-                    topic: m.channel.topic.clone(),
-                    type_name: m
-                        .channel
-                        .schema
-                        .as_ref()
-                        .map(|s| s.name.clone())
-                        .unwrap_or_default(),
-                    encoding: m.channel.message_encoding.clone(),
-                    log_time: m.log_time,
-                    publish_time: m.publish_time,
-                    data: m.data.into_owned(),
-                    file: i,
-                });
-            }
+/// The storage files of a bag: an `.mcap` file itself, a rosbag2 folder's (by
+/// its `metadata.yaml`, or its `.mcap` files in name order without one), or
+/// those a `metadata.yaml` lists.
+pub(crate) fn bag_files(path: &Path) -> Result<Vec<PathBuf>, BagError> {
+    if path.is_dir() {
+        let meta = path.join("metadata.yaml");
+        if meta.exists() {
+            return metadata_files(&meta);
         }
-        // A split bag's files overlap in time only at their seams; a stable sort
-        // keeps each file's own order for equal stamps.
-        messages.sort_by_key(|m| m.log_time);
-        Ok(Bag { files, messages })
+        let mut mcaps: Vec<PathBuf> = std::fs::read_dir(path)
+            .map_err(|error| BagError::Io {
+                path: path.to_path_buf(),
+                error,
+            })?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+            .collect();
+        mcaps.sort();
+        if mcaps.is_empty() {
+            return Err(BagError::Metadata {
+                path: path.to_path_buf(),
+                message: "no metadata.yaml and no .mcap file in the folder".into(),
+            });
+        }
+        Ok(mcaps)
+    } else if path.file_name().is_some_and(|n| n == "metadata.yaml") {
+        metadata_files(path)
+    } else {
+        Ok(vec![path.to_path_buf()])
+    }
+}
+
+impl Bag {
+    /// Opens an `.mcap` file, or a rosbag2 folder (or its `metadata.yaml`), and
+    /// reads every message; a file that ends early or is corrupt is an error
+    /// naming it ([`stream::BagStream`] reads such a bag up to where it stops).
+    pub fn open(path: &Path) -> Result<Bag, BagError> {
+        let mut stream = stream::BagStream::open(path)?;
+        let messages: Vec<BagMessage> = stream.by_ref().collect();
+        if let Some(stop) = stream.stops().first() {
+            return Err(BagError::Mcap {
+                path: stop.path.clone(),
+                message: stop.message.clone(),
+            });
+        }
+        Ok(Bag {
+            files: stream.files,
+            messages,
+        })
     }
 
     pub fn topics(&self) -> BTreeMap<String, TopicInfo> {

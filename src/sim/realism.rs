@@ -118,36 +118,17 @@ fn quantile(values: &[f64], q: f64) -> f64 {
     v[i]
 }
 
-/// A colour or depth frame decoded from the bag.
+/// A colour or depth frame decoded from the bag ([`crate::bag::image`]).
 fn decode_color(image: &cdr::Image) -> anyhow::Result<Vec<u8>> {
-    if image.format.is_empty() {
-        return Ok(image.data.clone());
-    }
-    let mut decoder = zune_jpeg::JpegDecoder::new(std::io::Cursor::new(&image.data[..]));
-    decoder
-        .decode()
-        .map_err(|e| anyhow::anyhow!("JPEG frame at {} s: {e:?}", image.header.stamp.seconds()))
+    crate::bag::image::decode_color(image)
+        .map(|f| f.rgb)
+        .with_context(|| format!("colour frame at {} s", image.header.stamp.seconds()))
 }
 
 fn decode_depth(image: &cdr::Image) -> anyhow::Result<Vec<u16>> {
-    if image.format.is_empty() {
-        return Ok(image
-            .data
-            .chunks_exact(2)
-            .map(|c| u16::from_le_bytes([c[0], c[1]]))
-            .collect());
-    }
-    let png = image
-        .data
-        .get(12..)
-        .context("compressedDepth frame shorter than its header")?;
-    let mut reader = png::Decoder::new(std::io::Cursor::new(png)).read_info()?;
-    let mut buf = vec![0; reader.output_buffer_size().context("PNG too large")?];
-    let info = reader.next_frame(&mut buf)?;
-    Ok(buf[..info.buffer_size()]
-        .chunks_exact(2)
-        .map(|c| u16::from_be_bytes([c[0], c[1]]))
-        .collect())
+    crate::bag::image::decode_depth(image)
+        .map(|f| f.mm)
+        .with_context(|| format!("depth frame at {} s", image.header.stamp.seconds()))
 }
 
 /// The images of one topic by stamp.
