@@ -205,9 +205,17 @@ fn cut_boxes_centre_on_the_axis_at_both_borders_of_a_slope() {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
-    assert!(left.len() > 10 && right.len() > 10, "{} {}", left.len(), right.len());
+    assert!(
+        left.len() > 10 && right.len() > 10,
+        "{} {}",
+        left.len(),
+        right.len()
+    );
     let (l, rt) = (median(left), median(right));
-    assert!(l.abs() < 2.5 && rt.abs() < 2.5, "cut-box centre − axis: left {l:.2} px, right {rt:.2} px");
+    assert!(
+        l.abs() < 2.5 && rt.abs() < 2.5,
+        "cut-box centre − axis: left {l:.2} px, right {rt:.2} px"
+    );
 }
 
 #[test]

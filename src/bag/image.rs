@@ -84,10 +84,9 @@ pub fn decode_color(image: &Image) -> Result<ColorFrame, ImageError> {
 /// The depth frame of a 16UC1 Image or a compressedDepth CompressedImage.
 pub fn decode_depth(image: &Image) -> Result<DepthFrame, ImageError> {
     if !image.format.is_empty() {
-        let png = image
-            .data
-            .get(12..)
-            .ok_or_else(|| ImageError::Size("compressedDepth frame shorter than its header".into()))?;
+        let png = image.data.get(12..).ok_or_else(|| {
+            ImageError::Size("compressedDepth frame shorter than its header".into())
+        })?;
         let mut reader = png::Decoder::new(std::io::Cursor::new(png))
             .read_info()
             .map_err(|e| ImageError::Png(e.to_string()))?;

@@ -17,6 +17,7 @@ pub use crate::graph::camera;
 pub mod builder;
 pub mod convex_distance;
 pub mod cut_boxes;
+pub mod field_run;
 pub mod gravity;
 pub mod ground_plane;
 pub mod initializer;

@@ -39,6 +39,12 @@ pub(super) fn header(r: &mut CdrReader) -> Result<Header, CdrError> {
     })
 }
 
+/// The std_msgs/Header that every stamped message starts with, read without the
+/// rest of the message (a camera frame's stamp without copying its pixels).
+pub fn decode_header(data: &[u8]) -> Result<Header, CdrError> {
+    header(&mut CdrReader::new(data)?)
+}
+
 pub(super) fn put_header(w: &mut CdrWriter, h: &Header) {
     w.i32(h.stamp.sec);
     w.u32(h.stamp.nanosec);

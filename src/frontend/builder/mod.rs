@@ -144,7 +144,15 @@ pub fn build_factors(m: &Measurements, options: &BuilderOptions) -> Result<Facto
     let stem_up = stem_axes::stem_up_in_body(&file, m, &chain, &segment)?;
     let stalk_segment =
         stalks::add_detections(&mut file, m, options, &segment, &stem_up, &mut report);
-    sfm::add_plane_distances(&mut file, m, options, &chain, &segment, &stem_up, &mut report)?;
+    sfm::add_plane_distances(
+        &mut file,
+        m,
+        options,
+        &chain,
+        &segment,
+        &stem_up,
+        &mut report,
+    )?;
     Ok(Factors {
         file,
         report,

@@ -28,7 +28,9 @@ pub(super) fn stem_up_in_body(
     chain: &[SE3],
     segment: &[u64],
 ) -> Result<Vec<Vector3<f64>>, BuildError> {
-    let poses = (0..chain.len()).map(|i| (X(i as u64).key(), chain[i])).collect();
+    let poses = (0..chain.len())
+        .map(|i| (X(i as u64).key(), chain[i]))
+        .collect();
     let ground = initializer::plane_observations(file, &poses)?.ground;
     let mut sums: BTreeMap<u64, Vector3<f64>> = BTreeMap::new();
     for (key, plane) in &ground {

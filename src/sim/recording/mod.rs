@@ -2,9 +2,10 @@
 //! folder with one MCAP file), with the topics of DESIGN.md "Field-run format":
 //! for each camera (front, side [, side_left], back) colour, aligned depth and
 //! camera info at `fps`; `/back/imu` at the IMU rate; `/odom` (the drifting
-//! odometry the graph was built from) and the simulated `/side/detections` at the
-//! keyframes; `/gnss/fix` at the headlands; `/tf_static` once; and the visible
-//! part of every stalk as `/truth/side/detections` on every side frame.
+//! odometry the graph was built from) at the keyframes; the simulated detector's
+//! boxes and track IDs on `/side/detections` at every side frame; `/gnss/fix` at
+//! the headlands; `/tf_static` once; and the visible part of every stalk as
+//! `/truth/side/detections` on every side frame.
 //!
 //! - [`messages`]: topic names, stamps and the message values;
 //! - [`encode`]: JPEG colour and compressedDepth PNG;
@@ -29,8 +30,8 @@ use crate::graph::camera::Intrinsics;
 use crate::graph::io::PoseRecord;
 use crate::graph::SE3;
 use crate::sim::render::{visible_boxes, RenderScene, View};
-use crate::sim::rover::RoverPath;
-use crate::sim::sensors::{imu, rig::Rig};
+use crate::sim::rover::{RoverPath, Trajectory};
+use crate::sim::sensors::{detector, imu, rig::Rig};
 use crate::sim::{Scene, SimError, SimulatedRun, TrueFrame};
 use messages::{stamp_ns, CameraTopics};
 
@@ -177,10 +178,17 @@ pub fn record(
     };
 
     let cameras = rig_cameras(&rig, options.compressed, &mut writer)?;
-    let mut small = small_messages(run, seed, &rig, &path, &cameras, &mut writer)?;
+    let times = frame_times(run, options.fps);
+    let mut small = small_messages(
+        run,
+        seed,
+        (&scene, &rig, &path),
+        &times,
+        &cameras,
+        &mut writer,
+    )?;
     small.sort_by_key(|m| (m.0, m.1));
 
-    let times = frame_times(run, options.fps);
     let mut sink = Sink {
         writer: &mut writer,
         coco: coco.as_mut(),
@@ -488,8 +496,8 @@ type Small = (u64, u8, TopicHandle, Vec<u8>);
 fn small_messages(
     run: &SimulatedRun,
     seed: u64,
-    rig: &Rig,
-    path: &RoverPath,
+    (scene, rig, path): (&Scene, &Rig, &RoverPath),
+    frame_times: &[f64],
     cameras: &[RigCamera],
     writer: &mut BagWriter,
 ) -> Result<Vec<Small>, RecordError> {
@@ -582,19 +590,26 @@ fn small_messages(
         }
     }
 
+    // The simulated detector and tracker on every side frame, as a detector
+    // running at the camera's rate would publish them.
+    let frames = Trajectory {
+        stamps: frame_times.to_vec(),
+        world_from_body: frame_times.iter().map(|t| path.pose_at(*t)).collect(),
+    };
+    let detected = detector::simulate(s, scene, &frames, rig, seed);
     for camera in cameras {
         let Some(side) = camera.side else { continue };
         let topic = writer.add_topic(
             &format!("/{}/detections", camera.topics.name),
             "vision_msgs/msg/Detection2DArray",
         )?;
-        for (k, stamp) in m.keyframe_stamps.iter().enumerate() {
+        let frame_id = &camera.topics.frame_id;
+        for (f, stamp) in frame_times.iter().enumerate() {
             let t = stamp_ns(*stamp);
-            let frame_id = &camera.topics.frame_id;
-            let detections: Vec<cdr::Detection2D> = m
+            let detections: Vec<cdr::Detection2D> = detected
                 .detections
                 .iter()
-                .filter(|d| d.keyframe == k && d.camera == side)
+                .filter(|d| d.keyframe == f && d.camera == side)
                 .map(|d| messages::detection(t, frame_id, &d.bbox, 1.0, d.track.to_string()))
                 .collect();
             let header = messages::array_header(t, frame_id);
