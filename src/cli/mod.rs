@@ -6,6 +6,7 @@ mod bal;
 mod export;
 mod field;
 mod g2o;
+mod map;
 mod optimize;
 mod realism;
 mod solver_args;
@@ -49,6 +50,9 @@ enum Command {
     Simulate(field::SimulateArgs),
     /// Realism checks of rendered runs: ground normal and truth boxes.
     Realism(realism::RealismArgs),
+    /// A recorded field run (ROS 2 bag) to its graph and map:
+    /// OUT/{graph.json, <config>.result.json} (and truth.json for a rendered run).
+    Map(map::MapArgs),
     /// Run a configuration (paper or joint) on one graph file or a batch of them.
     Optimize(optimize::OptimizeArgs),
     /// Accuracy of a result against the run's truth.
@@ -67,6 +71,7 @@ pub fn main() -> ExitCode {
         Command::Export(args) => export::export_command(args),
         Command::Simulate(args) => field::simulate_command(args),
         Command::Realism(args) => realism::realism_command(args),
+        Command::Map(args) => map::map_command(args),
         Command::Optimize(args) => optimize::optimize_command(args),
         Command::Eval(args) => field::eval_command(args),
         Command::Ablate(args) => field::ablate_command(args),

@@ -11,6 +11,7 @@
 
 pub mod ablation;
 pub mod alignment;
+pub mod mapped_truth;
 pub mod table;
 pub mod tum;
 
@@ -292,6 +293,9 @@ fn associate(map: &MapResult, truth: &Truth) -> Association {
 /// True stalks seen in ≥ 2 frames: from the truth's keyframe of every detection
 /// when it has them (tracks the graph left out count too), else from the graph.
 fn seen_stalks(graph: &GraphFile, truth: &Truth) -> Vec<u64> {
+    if let Some(seen) = &truth.seen_stalks {
+        return seen.clone();
+    }
     let label_of = |det: usize| truth.detection_stalks.get(det).copied().flatten();
     let mut frames_of: BTreeMap<u64, std::collections::BTreeSet<usize>> = BTreeMap::new();
     if truth.detection_keyframes.len() == truth.detection_stalks.len() {

@@ -102,6 +102,7 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<SimulatedRun, SimError
         seed: Some(seed),
         odometry_scale_error: None,
         frames: Vec::new(),
+        seen_stalks: None,
     };
     truth.odometry_scale_error =
         Truth::odometry_scale_error_of(&sensed.measurements.odometry, &truth.trajectory);

@@ -38,6 +38,11 @@ pub struct Truth {
     /// Rendered runs: world_from_body at every camera frame of the bag.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub frames: Vec<TrueFrame>,
+    /// A map made from a bag (`rowslam map`): the true stalks its keyframes
+    /// show, by the truth boxes (on ≥ 2 keyframes). Without it, "seen" is read
+    /// from the detections' labels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seen_stalks: Option<Vec<u64>>,
 }
 
 /// The true body pose at one rendered frame.

@@ -1,0 +1,253 @@
+//! `rowslam map BAG -o OUT`: a recorded field run to its graph and map. Reads
+//! the bag ([`crate::frontend::field_run`]), builds `OUT/graph.json`, solves it
+//! into `OUT/<config>.result.json`, and, where the bag is a rendered run's
+//! (`RUN/bag` beside `RUN/truth.json`), writes `OUT/truth.json` for `eval` and
+//! prints the metrics.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use clap::Args;
+use serde::Serialize;
+
+use super::field::{config, ConfigArg};
+use crate::eval::evaluate;
+use crate::eval::mapped_truth::mapped_truth;
+use crate::frontend::builder::BuilderOptions;
+use crate::frontend::field_run::topics::Topics;
+use crate::frontend::field_run::{read_field_run, FieldRunOptions, FieldRunReport, StageReport};
+use crate::geo::GeoOrigin;
+use crate::graph::io::{write_atomically, GraphSelection};
+use crate::mapping::{build_graph, joint_solver_options, run};
+use crate::sim::Truth;
+
+#[derive(Args)]
+pub struct MapArgs {
+    /// A rosbag2 folder or an MCAP file.
+    bag: PathBuf,
+    /// The output folder: graph.json, <config>.result.json (and truth.json).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// The side camera's detections (vision_msgs/Detection2DArray with track
+    /// IDs in `id`).
+    #[arg(long, default_value = "/side/detections")]
+    detections_topic: String,
+    #[arg(long, value_enum, default_value = "joint")]
+    config: ConfigArg,
+    /// Topic names (TOML, keys as in docs/cli.md); default DESIGN.md's.
+    #[arg(long, value_name = "TOPICS.toml")]
+    topics: Option<PathBuf>,
+    /// Both rows: side cameras `side` and `side_left`.
+    #[arg(long)]
+    two_sides: bool,
+    /// A keyframe after this much travel (m)...
+    #[arg(long, default_value_t = 0.05)]
+    keyframe_m: f64,
+    /// ...or this much rotation (deg).
+    #[arg(long, default_value_t = 2.0)]
+    keyframe_deg: f64,
+    /// The local ENU origin LAT,LON,ALT (default the first GNSS fix).
+    #[arg(long)]
+    origin: Option<String>,
+    /// The run's truth (default `truth.json` beside the bag folder, if any).
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    /// Replace OUT's graph and result files.
+    #[arg(long)]
+    force: bool,
+    /// One JSON object: stages with seconds and counts, files, metrics.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct Summary {
+    bag: PathBuf,
+    stages: std::collections::BTreeMap<String, StageReport>,
+    stops: Vec<String>,
+    keyframes: usize,
+    stalks: usize,
+    files: Vec<PathBuf>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    metrics: Option<crate::eval::Metrics>,
+}
+
+pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
+    let mut topics = match &args.topics {
+        Some(path) => Topics::from_toml_file(path).map_err(anyhow::Error::msg)?,
+        None if args.two_sides => Topics::two_sides(),
+        None => Topics::default(),
+    };
+    topics.detections[0] = args.detections_topic.clone();
+    let origin = args
+        .origin
+        .as_deref()
+        .map(GeoOrigin::parse)
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
+    if !(args.keyframe_m > 0.0 && args.keyframe_deg > 0.0) {
+        bail!("--keyframe-m and --keyframe-deg must be positive");
+    }
+    let out = &args.output;
+    let config = config(args.config);
+    let result_path = out.join(format!("{}.result.json", config.name()));
+    for f in [out.join("graph.json"), result_path.clone()] {
+        if f.exists() && !args.force {
+            bail!("{}: exists; pass --force to replace it", f.display());
+        }
+    }
+    let options = FieldRunOptions {
+        topics,
+        keyframes: crate::frontend::field_run::keyframes::KeyframeRule {
+            distance_m: args.keyframe_m,
+            rotation_rad: args.keyframe_deg.to_radians(),
+        },
+        origin,
+        ..FieldRunOptions::default()
+    };
+    let (m, mut report) = read_field_run(&args.bag, &options)?;
+
+    let t = Instant::now();
+    let (mut graph, build) = build_graph(&m, &BuilderOptions::default())
+        .with_context(|| format!("{}: building the graph", args.bag.display()))?;
+    graph.origin = report.origin;
+    stage(
+        &mut report,
+        "build",
+        t,
+        &[("stalks", build.stalks), ("factors", graph.factors.len())],
+    );
+
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let graph_path = out.join("graph.json");
+    write_atomically(&graph_path, &serde_json::to_vec(&graph)?)
+        .with_context(|| format!("{}: cannot write", graph_path.display()))?;
+    let t = Instant::now();
+    let result = run(
+        &graph,
+        &graph_path.to_string_lossy(),
+        config,
+        &GraphSelection::default(),
+        &joint_solver_options(),
+        false,
+    )
+    .with_context(|| format!("{}: {} configuration", graph_path.display(), config.name()))?;
+    result
+        .write(&result_path)
+        .with_context(|| format!("{}: cannot write", result_path.display()))?;
+    stage(
+        &mut report,
+        "solve",
+        t,
+        &[
+            ("stalks", result.stalks.len()),
+            ("rejected", result.rejected.len()),
+        ],
+    );
+    let mut files = vec![graph_path.clone(), result_path.clone()];
+
+    let truth_path = args.truth.clone().or_else(|| {
+        let beside = bag_folder(&args.bag).parent()?.join("truth.json");
+        beside.exists().then_some(beside)
+    });
+    let mut metrics = None;
+    if let Some(path) = truth_path {
+        let t = Instant::now();
+        let run_truth = Truth::read(&path)?;
+        let truth_topics: Vec<String> = options
+            .topics
+            .detections
+            .iter()
+            .map(|d| format!("/truth{d}"))
+            .collect();
+        let truth = mapped_truth(
+            &run_truth,
+            &m,
+            report.origin.as_ref(),
+            &args.bag,
+            &truth_topics,
+        )
+        .with_context(|| format!("{}: the truth of the mapped run", path.display()))?;
+        let truth_out = out.join("truth.json");
+        write_atomically(&truth_out, &serde_json::to_vec(&truth)?)
+            .with_context(|| format!("{}: cannot write", truth_out.display()))?;
+        files.push(truth_out);
+        metrics = Some(evaluate(&result, &graph, &truth)?);
+        stage(&mut report, "evaluate", t, &[]);
+    }
+    let summary = Summary {
+        bag: args.bag.clone(),
+        stages: report.stages.clone(),
+        stops: report.stops.clone(),
+        keyframes: m.keyframe_stamps.len(),
+        stalks: result.stalks.len(),
+        files,
+        metrics,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        print_summary(&summary);
+    }
+    Ok(())
+}
+
+/// The bag's folder (a rosbag2 folder, or the folder of an MCAP file).
+fn bag_folder(bag: &Path) -> PathBuf {
+    if bag.is_dir() {
+        bag.to_path_buf()
+    } else {
+        bag.parent().unwrap_or(Path::new(".")).to_path_buf()
+    }
+}
+
+fn stage(report: &mut FieldRunReport, name: &str, start: Instant, counts: &[(&str, usize)]) {
+    report.stages.insert(
+        name.to_string(),
+        StageReport {
+            seconds: start.elapsed().as_secs_f64(),
+            counts: counts.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+        },
+    );
+}
+
+fn print_summary(s: &Summary) {
+    println!(
+        "{}: {} keyframes, {} stalks mapped",
+        s.bag.display(),
+        s.keyframes,
+        s.stalks
+    );
+    println!("| stage | seconds | counts |");
+    println!("|---|---:|---|");
+    let order = [
+        "read",
+        "keyframes",
+        "gravity",
+        "frames",
+        "matches",
+        "world",
+        "build",
+        "solve",
+        "evaluate",
+    ];
+    for name in order {
+        if let Some(st) = s.stages.get(name) {
+            let counts: Vec<String> = st.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
+            println!("| {name} | {:.2} | {} |", st.seconds, counts.join(", "));
+        }
+    }
+    for stop in &s.stops {
+        println!("stopped early: {stop}");
+    }
+    if let Some(m) = &s.metrics {
+        println!(
+            "ε1 {:.2} cm, ε2 {:.1} px, abs RMSE {:.1} cm, recall {:.3}, precision {:.3}, ATE {:.3} m",
+            m.eps1_cm, m.eps2_px, m.abs_rmse_cm, m.recall, m.precision, m.ate_m
+        );
+    }
+    for f in &s.files {
+        println!("wrote {}", f.display());
+    }
+}
