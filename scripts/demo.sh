@@ -1,5 +1,9 @@
 #!/usr/bin/env bash
 # The main job on the shipped data.
+# 0. A recorded field run mapped from its bag: a 5 m conventional row rendered at
+#    10 Hz (a ROS 2 bag of three RGB-D cameras, IMU, odometry, GNSS and the
+#    detector's boxes), `rowslam map` on the bag, its metrics against the run's
+#    truth, and the map exported to rerun.
 # 1. The corn row in datasets/field/conventional-10m (a simulated 10 m run; its
 #    README line says how to regenerate it): the paper's estimator and the joint
 #    optimizer, and their accuracy against the run's truth; the joint map (with
@@ -13,6 +17,15 @@ cd "$(dirname "$0")/.."
 bin=$(scripts/build.sh)
 out=${OUT:-out/demo}
 mkdir -p "$out"
+echo "== a field run from its bag: render 5 m at 10 Hz, then rowslam map"
+if [ ! -f "$out/run/bag/metadata.yaml" ]; then
+    "$bin" simulate --preset conventional --seed 1 --length-m 5 --render --fps 10 \
+        -o "$out/run" --force
+fi
+"$bin" map "$out/run/bag" -o "$out/bag-map" --force
+"$bin" export "$out/bag-map/joint.result.json" --rerun "$out/bag-map.rrd"
+echo "open the map with: rerun $out/bag-map.rrd"
+echo
 run=datasets/field/conventional-10m
 echo "== corn row $run: paper vs joint (metrics against $run/truth.json)"
 "$bin" optimize "$run/graph.json" --config paper -o "$out/paper.result.json"

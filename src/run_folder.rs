@@ -46,9 +46,15 @@ impl RunFolder {
         })
     }
 
-    /// Records the true pose of every rendered frame in `truth.json`.
-    pub fn set_frames(&mut self, frames: Vec<crate::sim::TrueFrame>) -> anyhow::Result<()> {
+    /// Records the true pose of every rendered frame, and the true stalk of
+    /// every box the rendered detections topic carries, in `truth.json`.
+    pub fn set_frames(
+        &mut self,
+        frames: Vec<crate::sim::TrueFrame>,
+        detections: Vec<crate::sim::TrueDetection>,
+    ) -> anyhow::Result<()> {
         self.run.truth.frames = frames;
+        self.run.truth.side_detections = detections;
         let bytes = serde_json::to_vec(&self.run.truth)?;
         for (name, data) in &mut self.files {
             if *name == "truth.json" {

@@ -72,7 +72,7 @@ fn a_rendered_run_is_a_bag_with_every_topic_and_every_message_decodes() {
         (last * 200.0f64).floor() as usize + 1
     );
     assert_eq!(topics["/odom"].count, keyframes, "every keyframe");
-    assert_eq!(topics["/side/detections"].count, keyframes);
+    assert_eq!(topics["/side/detections"].count, frames, "every side frame");
     assert_eq!(topics["/tf_static"].count, 1);
     assert!(topics["/gnss/fix"].count > 0);
     for m in &bag.messages {

@@ -289,7 +289,11 @@ pub fn simulate_command(args: SimulateArgs) -> anyhow::Result<()> {
             coco: args.export_coco.clone(),
             ..Default::default()
         };
-        folder.set_frames(recording::true_frames(&folder.run, args.seed, args.fps)?)?;
+        let times = recording::frame_times(&folder.run, args.fps);
+        folder.set_frames(
+            recording::true_frames(&folder.run, args.seed, args.fps)?,
+            recording::frame_detections(&folder.run, args.seed, &times)?,
+        )?;
         let started = std::time::Instant::now();
         folder.write_with(&args.output, args.force, |staging| {
             let mut progress = |done: usize, total: usize| {

@@ -4,6 +4,7 @@
 //! (`RUN/bag` beside `RUN/truth.json`), writes `OUT/truth.json` for `eval` and
 //! prints the metrics.
 
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -106,7 +107,21 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
         origin,
         ..FieldRunOptions::default()
     };
-    let (m, mut report) = read_field_run(&args.bag, &options)?;
+    let show = !args.json && std::io::stderr().is_terminal();
+    let started = Instant::now();
+    let mut last_shown = 0.0;
+    let mut progress = |done: usize, total: usize| {
+        let elapsed = started.elapsed().as_secs_f64();
+        if show && (elapsed - last_shown > 0.5 || done == total) && total > 0 {
+            last_shown = elapsed;
+            let eta = elapsed / done.max(1) as f64 * (total - done) as f64;
+            eprint!("\rframes {done}/{total}, {elapsed:.0} s, ETA {eta:.0} s   ");
+            if done == total {
+                eprintln!();
+            }
+        }
+    };
+    let (m, mut report) = read_field_run(&args.bag, &options, &mut progress)?;
 
     let t = Instant::now();
     let (mut graph, build) = build_graph(&m, &BuilderOptions::default())

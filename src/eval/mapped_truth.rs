@@ -2,9 +2,13 @@
 //! frontend never sees it. From the rendered run's `truth.json` and the bag's
 //! `/truth/<side>/detections` (the visible part of every stalk, with its ID):
 //! - the true pose at each of the map's keyframes, by stamp (`truth.frames`);
-//! - each detection's label: the truth box of the same frame it overlaps with
-//!   IoU ≥ 0.5 (DESIGN.md "Metrics"), else none (a false positive);
-//! - the stalks seen: those the truth boxes show on ≥ 2 keyframes;
+//! - each detection's label: where the run's truth lists the boxes its
+//!   simulated detector published (`side_detections`), that box's true stalk,
+//!   as the geometry-level graph's detections are labelled (DESIGN.md
+//!   "Metrics"); for any other detector the truth box of the same frame it
+//!   overlaps with IoU ≥ 0.5, else none (a false positive);
+//! - the stalks seen: on ≥ 2 keyframes, by those labels where the simulator
+//!   gave them, else by the truth boxes;
 //! all in the map's ENU frame (its origin may be another fix than the truth's).
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -92,23 +96,35 @@ pub fn mapped_truth(
             entry.push((id, [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0]));
         }
     }
-    let detection_stalks = m
-        .detections
-        .iter()
-        .map(|d| {
-            boxes
-                .get(&(d.camera, d.keyframe))?
-                .iter()
-                .map(|(id, b)| (*id, iou(&d.bbox, b)))
-                .filter(|(_, o)| *o >= MIN_IOU)
-                .max_by(|a, b| a.1.total_cmp(&b.1))
-                .map(|(id, _)| id)
-        })
-        .collect();
+    let simulated = simulated_labels(run, &index);
+    let detection_stalks: Vec<Option<u64>> = if simulated.is_empty() {
+        m.detections.iter().map(|d| iou_label(&boxes, d)).collect()
+    } else {
+        m.detections
+            .iter()
+            .map(|d| {
+                simulated
+                    .get(&(d.camera, d.keyframe))?
+                    .iter()
+                    .find(|(b, _)| b.iter().zip(&d.bbox).all(|(x, y)| (x - y).abs() < 1e-6))?
+                    .1
+            })
+            .collect()
+    };
     let mut frames_of: BTreeMap<u64, BTreeSet<usize>> = BTreeMap::new();
-    for ((_, k), list) in &boxes {
-        for (id, _) in list {
-            frames_of.entry(*id).or_default().insert(*k);
+    if simulated.is_empty() {
+        for ((_, k), list) in &boxes {
+            for (id, _) in list {
+                frames_of.entry(*id).or_default().insert(*k);
+            }
+        }
+    } else {
+        for ((_, k), list) in &simulated {
+            for (_, stalk) in list {
+                if let Some(id) = stalk {
+                    frames_of.entry(*id).or_default().insert(*k);
+                }
+            }
         }
     }
     let seen = frames_of
@@ -157,9 +173,41 @@ pub fn mapped_truth(
         seed: run.seed,
         odometry_scale_error: None,
         frames: Vec::new(),
+        side_detections: Vec::new(),
         seen_stalks: Some(seen),
         ..run.clone()
     })
+}
+
+/// The truth box of `d`'s frame it overlaps most, with IoU ≥ [`MIN_IOU`].
+fn iou_label(
+    boxes: &BTreeMap<(usize, usize), Vec<(u64, [f64; 4])>>,
+    d: &crate::frontend::observations::Detection,
+) -> Option<u64> {
+    boxes
+        .get(&(d.camera, d.keyframe))?
+        .iter()
+        .map(|(id, b)| (*id, iou(&d.bbox, b)))
+        .filter(|(_, o)| *o >= MIN_IOU)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(id, _)| id)
+}
+
+/// The simulated detector's boxes at the keyframes with their true stalks:
+/// (camera, keyframe) → (box, stalk).
+fn simulated_labels(
+    run: &Truth,
+    index: &BTreeMap<u64, usize>,
+) -> BTreeMap<(usize, usize), Vec<([f64; 4], Option<u64>)>> {
+    let mut out: BTreeMap<(usize, usize), Vec<([f64; 4], Option<u64>)>> = BTreeMap::new();
+    for d in &run.side_detections {
+        if let Some(k) = nearest_keyframe(index, d.stamp_ns) {
+            out.entry((d.camera, k))
+                .or_default()
+                .push((d.bbox, d.stalk));
+        }
+    }
+    out
 }
 
 /// The keyframe whose stamp is within 1 ms of `t`.

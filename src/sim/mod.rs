@@ -44,7 +44,7 @@ use serde::{Deserialize, Serialize};
 pub use error::SimError;
 pub use scenario::Scenario;
 pub use scene::Scene;
-pub use truth::{TrueFrame, Truth};
+pub use truth::{TrueDetection, TrueFrame, Truth};
 
 use crate::frontend::observations::Measurements;
 use crate::graph::io::PoseRecord;
@@ -102,6 +102,7 @@ pub fn simulate(scenario: &Scenario, seed: u64) -> Result<SimulatedRun, SimError
         seed: Some(seed),
         odometry_scale_error: None,
         frames: Vec::new(),
+        side_detections: Vec::new(),
         seen_stalks: None,
     };
     truth.odometry_scale_error =

@@ -38,11 +38,27 @@ pub struct Truth {
     /// Rendered runs: world_from_body at every camera frame of the bag.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub frames: Vec<TrueFrame>,
+    /// Rendered runs: every box the simulated detector published on
+    /// `/<side>/detections`, with the true stalk it came from.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub side_detections: Vec<TrueDetection>,
     /// A map made from a bag (`rowslam map`): the true stalks its keyframes
     /// show, by the truth boxes (on ≥ 2 keyframes). Without it, "seen" is read
     /// from the detections' labels.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seen_stalks: Option<Vec<u64>>,
+}
+
+/// One box of a rendered run's detections topic and the stalk it came from.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrueDetection {
+    pub stamp_ns: u64,
+    /// Index into the run's side cameras.
+    pub camera: usize,
+    pub track: u64,
+    pub bbox: [f64; 4],
+    /// `None` for a false positive (a weed stem).
+    pub stalk: Option<u64>,
 }
 
 /// The true body pose at one rendered frame.

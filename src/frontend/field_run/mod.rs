@@ -93,6 +93,8 @@ impl Default for FieldRunOptions {
 pub enum FieldRunError {
     #[error(transparent)]
     Bag(#[from] BagError),
+    #[error("{path}: no messages on {missing}")]
+    MissingTopics { path: PathBuf, missing: String },
     #[error("{path}: no messages on {topic} ({what})")]
     MissingTopic {
         path: PathBuf,
@@ -164,10 +166,12 @@ fn stamp_ns(stamp: &cdr::Time) -> u64 {
     (i64::from(stamp.sec) * 1_000_000_000 + i64::from(stamp.nanosec)).max(0) as u64
 }
 
-/// Reads `path` into measurements.
+/// Reads `path` into measurements; `progress(done, total)` follows the
+/// keyframes' frames through the second pass, the long one.
 pub fn read_field_run(
     path: &Path,
     options: &FieldRunOptions,
+    progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(Measurements, FieldRunReport), FieldRunError> {
     let mut report = FieldRunReport::default();
     let t = Instant::now();
@@ -257,12 +261,12 @@ pub fn read_field_run(
     let t = Instant::now();
     let frames = read_frames(
         path,
-        &small,
-        &rig,
+        (&small, &rig),
         &keyframes,
         &detections,
         &gravity,
         options,
+        progress,
     )?;
     report.stage(
         "frames",
@@ -491,36 +495,46 @@ fn read_small(
         s.color.sort_unstable();
         s.depth.sort_unstable();
     }
-    let missing = |topic: &str, what: &str| FieldRunError::MissingTopic {
-        path: path.to_path_buf(),
-        topic: topic.to_string(),
-        what: what.to_string(),
-    };
-    if small.odom.is_empty() {
-        return Err(missing(
-            &topics.odometry,
-            "nav_msgs/Odometry; a bag without odometry cannot be mapped yet",
-        ));
-    }
-    if small.detections[0].is_empty() {
-        return Err(missing(
-            &topics.detections[0],
-            "vision_msgs/Detection2DArray",
-        ));
-    }
-    if small.front.color.is_empty() || small.front.depth.is_empty() {
-        return Err(missing(
-            &topics.front.color,
-            "the front camera's colour and depth frames",
-        ));
-    }
-    for (s, t) in small.sides.iter().zip(&topics.sides) {
-        if s.color.is_empty() {
-            return Err(missing(&t.color, "the side camera's colour frames"));
+    // Every required topic the bag lacks, named at once.
+    let mut missing: Vec<String> = Vec::new();
+    let mut need = |absent: bool, topic: &str, what: &str| {
+        if absent {
+            missing.push(format!("{topic} ({what})"));
         }
+    };
+    need(
+        small.odom.is_empty(),
+        &topics.odometry,
+        "nav_msgs/Odometry; a bag without odometry cannot be mapped yet",
+    );
+    need(small.imu.is_empty(), &topics.imu, "sensor_msgs/Imu");
+    need(
+        small.front.color.is_empty(),
+        &topics.front.color,
+        "the front camera's colour frames",
+    );
+    need(
+        small.front.depth.is_empty(),
+        &topics.front.depth,
+        "the front camera's aligned depth frames",
+    );
+    for (c, t) in topics.sides.iter().enumerate() {
+        need(
+            small.sides[c].color.is_empty(),
+            &t.color,
+            "the side camera's colour frames",
+        );
+        need(
+            small.detections[c].is_empty(),
+            &topics.detections[c],
+            "vision_msgs/Detection2DArray",
+        );
     }
-    if small.imu.is_empty() {
-        return Err(missing(&topics.imu, "sensor_msgs/Imu"));
+    if !missing.is_empty() {
+        return Err(FieldRunError::MissingTopics {
+            path: path.to_path_buf(),
+            missing: missing.join(", "),
+        });
     }
     Ok(small)
 }
@@ -624,12 +638,12 @@ struct Frames {
 /// Pass 2: the frames synchronised with the keyframes.
 fn read_frames(
     path: &Path,
-    small: &Small,
-    rig: &Rig,
+    (small, rig): (&Small, &Rig),
     keyframes: &[u64],
     detections: &[Detection],
     gravity: &[crate::frontend::observations::GravityObservation],
     options: &FieldRunOptions,
+    progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Frames, FieldRunError> {
     let topics = &options.topics;
     let tol = options.sync_tolerance_s;
@@ -676,6 +690,8 @@ fn read_frames(
     // A front colour frame waits here for its depth frame (and vice versa).
     let mut pending_color: BTreeMap<usize, image::ColorFrame> = BTreeMap::new();
     let mut pending_depth: BTreeMap<usize, image::DepthFrame> = BTreeMap::new();
+    let total = front_color.len() + side_color.iter().map(BTreeMap::len).sum::<usize>();
+    let mut done = 0;
     for m in BagStream::open(path)? {
         let is_front_color = topics.front.is_color(&m.topic);
         let is_front_depth = topics.front.is_depth(&m.topic);
@@ -696,6 +712,10 @@ fn read_frames(
         };
         if !wanted {
             continue;
+        }
+        if !is_front_depth {
+            done += 1;
+            progress(done, total);
         }
         let Some(Ok(Decoded::Image(img))) = cdr::decode(&m.type_name, &m.data) else {
             frames.undecodable += 1;

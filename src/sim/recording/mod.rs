@@ -32,7 +32,7 @@ use crate::graph::SE3;
 use crate::sim::render::{visible_boxes, RenderScene, View};
 use crate::sim::rover::{RoverPath, Trajectory};
 use crate::sim::sensors::{detector, imu, rig::Rig};
-use crate::sim::{Scene, SimError, SimulatedRun, TrueFrame};
+use crate::sim::{Scene, SimError, SimulatedRun, TrueDetection, TrueFrame};
 use messages::{stamp_ns, CameraTopics};
 
 /// How a run is recorded.
@@ -129,6 +129,35 @@ pub fn true_frames(run: &SimulatedRun, seed: u64, fps: f64) -> Result<Vec<TrueFr
         .collect())
 }
 
+/// The simulated detector and tracker on every side frame at `frame_times`, as
+/// a detector running at the camera's rate would publish them on
+/// `/<side>/detections`, with the true stalk of each box (for the truth only).
+pub fn frame_detections(
+    run: &SimulatedRun,
+    seed: u64,
+    frame_times: &[f64],
+) -> Result<Vec<TrueDetection>, RecordError> {
+    let scene = Scene::build(&run.scenario, seed)?;
+    let path = RoverPath::new(&run.scenario, &scene, seed)?;
+    let rig = Rig::new(&run.scenario)?;
+    let frames = Trajectory {
+        stamps: frame_times.to_vec(),
+        world_from_body: frame_times.iter().map(|t| path.pose_at(*t)).collect(),
+    };
+    let detected = detector::simulate(&run.scenario, &scene, &frames, &rig, seed);
+    Ok(detected
+        .detections
+        .iter()
+        .map(|d| TrueDetection {
+            stamp_ns: stamp_ns(frame_times[d.keyframe]),
+            camera: d.camera,
+            track: d.track,
+            bbox: d.bbox,
+            stalk: detected.labels.get(d.id).copied().flatten(),
+        })
+        .collect())
+}
+
 /// One camera of the rig as the recorder uses it.
 struct RigCamera {
     topics: CameraTopics,
@@ -179,14 +208,7 @@ pub fn record(
 
     let cameras = rig_cameras(&rig, options.compressed, &mut writer)?;
     let times = frame_times(run, options.fps);
-    let mut small = small_messages(
-        run,
-        seed,
-        (&scene, &rig, &path),
-        &times,
-        &cameras,
-        &mut writer,
-    )?;
+    let mut small = small_messages(run, seed, (&rig, &path), &times, &cameras, &mut writer)?;
     small.sort_by_key(|m| (m.0, m.1));
 
     let mut sink = Sink {
@@ -496,7 +518,7 @@ type Small = (u64, u8, TopicHandle, Vec<u8>);
 fn small_messages(
     run: &SimulatedRun,
     seed: u64,
-    (scene, rig, path): (&Scene, &Rig, &RoverPath),
+    (rig, path): (&Rig, &RoverPath),
     frame_times: &[f64],
     cameras: &[RigCamera],
     writer: &mut BagWriter,
@@ -590,13 +612,7 @@ fn small_messages(
         }
     }
 
-    // The simulated detector and tracker on every side frame, as a detector
-    // running at the camera's rate would publish them.
-    let frames = Trajectory {
-        stamps: frame_times.to_vec(),
-        world_from_body: frame_times.iter().map(|t| path.pose_at(*t)).collect(),
-    };
-    let detected = detector::simulate(s, scene, &frames, rig, seed);
+    let detected = frame_detections(run, seed, frame_times)?;
     for camera in cameras {
         let Some(side) = camera.side else { continue };
         let topic = writer.add_topic(
@@ -604,12 +620,11 @@ fn small_messages(
             "vision_msgs/msg/Detection2DArray",
         )?;
         let frame_id = &camera.topics.frame_id;
-        for (f, stamp) in frame_times.iter().enumerate() {
+        for stamp in frame_times {
             let t = stamp_ns(*stamp);
             let detections: Vec<cdr::Detection2D> = detected
-                .detections
                 .iter()
-                .filter(|d| d.keyframe == f && d.camera == side)
+                .filter(|d| d.stamp_ns == t && d.camera == side)
                 .map(|d| messages::detection(t, frame_id, &d.bbox, 1.0, d.track.to_string()))
                 .collect();
             let header = messages::array_header(t, frame_id);

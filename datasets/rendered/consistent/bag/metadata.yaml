@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 8333333333
   starting_time:
     nanoseconds_since_epoch: 1784124000000000000
-  message_count: 1951
+  message_count: 1867
   topics_with_message_count:
     - topic_metadata:
         name: /front/color/image_raw/compressed
@@ -120,13 +120,13 @@ rosbag2_bagfile_information:
         type: vision_msgs/msg/Detection2DArray
         serialization_format: cdr
         offered_qos_profiles: "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false"
-      message_count: 51
+      message_count: 9
     - topic_metadata:
         name: /side_left/detections
         type: vision_msgs/msg/Detection2DArray
         serialization_format: cdr
         offered_qos_profiles: "- history: 3\n  depth: 0\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n  avoid_ros_namespace_conventions: false"
-      message_count: 51
+      message_count: 9
   compression_format: ""
   compression_mode: ""
   relative_file_paths:
@@ -137,4 +137,4 @@ rosbag2_bagfile_information:
         nanoseconds_since_epoch: 1784124000000000000
       duration:
         nanoseconds: 8333333333
-      message_count: 1951
+      message_count: 1867
