@@ -69,6 +69,12 @@ struct Summary {
     stops: Vec<String>,
     keyframes: usize,
     stalks: usize,
+    /// The time the bag spans (s) and the wall time of the whole command (s).
+    bag_duration_s: f64,
+    wall_s: f64,
+    /// The process's peak resident memory (MB; Linux, from /proc).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    peak_rss_mb: Option<f64>,
     files: Vec<PathBuf>,
     #[serde(skip_serializing_if = "Option::is_none")]
     metrics: Option<crate::eval::Metrics>,
@@ -124,8 +130,18 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
     let (m, mut report) = read_field_run(&args.bag, &options, &mut progress)?;
 
     let t = Instant::now();
-    let (mut graph, build) = build_graph(&m, &BuilderOptions::default())
-        .with_context(|| format!("{}: building the graph", args.bag.display()))?;
+    let (mut graph, build) = build_graph(&m, &BuilderOptions::default()).with_context(|| {
+        format!(
+            "{}: building the graph from {} keyframes, {} detections, {} ground planes, \
+             {} matched frame pairs ({} matches)",
+            args.bag.display(),
+            m.keyframe_stamps.len(),
+            m.detections.len(),
+            m.ground_planes.len(),
+            m.matches.len(),
+            m.matches.iter().map(|f| f.pairs.len()).sum::<usize>()
+        )
+    })?;
     graph.origin = report.origin;
     stage(
         &mut report,
@@ -197,6 +213,9 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
         stops: report.stops.clone(),
         keyframes: m.keyframe_stamps.len(),
         stalks: result.stalks.len(),
+        bag_duration_s: report.bag_duration_s,
+        wall_s: started.elapsed().as_secs_f64(),
+        peak_rss_mb: peak_rss_mb(),
         files,
         metrics,
     };
@@ -206,6 +225,14 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
         print_summary(&summary);
     }
     Ok(())
+}
+
+/// VmHWM of /proc/self/status (Linux), in MB.
+fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }
 
 /// The bag's folder (a rosbag2 folder, or the folder of an MCAP file).
@@ -229,10 +256,15 @@ fn stage(report: &mut FieldRunReport, name: &str, start: Instant, counts: &[(&st
 
 fn print_summary(s: &Summary) {
     println!(
-        "{}: {} keyframes, {} stalks mapped",
+        "{}: {} keyframes, {} stalks mapped; {:.1} s of bag in {:.1} s ({:.1}× real time){}",
         s.bag.display(),
         s.keyframes,
-        s.stalks
+        s.stalks,
+        s.bag_duration_s,
+        s.wall_s,
+        s.bag_duration_s / s.wall_s.max(1e-9),
+        s.peak_rss_mb
+            .map_or(String::new(), |m| format!(", peak memory {m:.0} MB"))
     );
     println!("| stage | seconds | counts |");
     println!("|---|---:|---|");

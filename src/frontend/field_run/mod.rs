@@ -60,8 +60,10 @@ pub struct FieldRunOptions {
     pub gate: PlaneGate,
     /// Keyframe gaps between the side frames whose features are matched.
     pub frame_gaps: Vec<usize>,
-    /// Strongest SIFT keypoints kept per box, and Lowe's ratio.
+    /// Strongest SIFT keypoints kept per box, SIFT's contrast threshold, and
+    /// Lowe's ratio.
     pub sift_per_box: usize,
+    pub sift_contrast: f64,
     pub sift_ratio: f32,
     /// The accelerometer's bias over the run, 1-σ per axis (m/s²).
     pub accel_bias_sd_mps2: f64,
@@ -82,6 +84,9 @@ impl Default for FieldRunOptions {
             gate: PlaneGate::default(),
             frame_gaps: vec![1, 2, 3],
             sift_per_box: 60,
+            // Half OpenCV's 0.04: stems are smooth, and on weedy rows the
+            // default left too few matches per pair for the SfM distance.
+            sift_contrast: 0.02,
             sift_ratio: 0.8,
             accel_bias_sd_mps2: 0.02,
         }
@@ -122,6 +127,8 @@ pub struct FieldRunReport {
     pub stops: Vec<String>,
     /// The first keyframe's stamp (ns): keyframe stamps are absolute seconds.
     pub first_keyframe_ns: Option<u64>,
+    /// The time the bag spans, first to last message (s).
+    pub bag_duration_s: f64,
     pub origin: Option<GeoOrigin>,
 }
 
@@ -411,7 +418,11 @@ fn read_small(
         ..Small::default()
     };
     let mut stream = BagStream::open(path)?;
+    let mut span: Option<(u64, u64)> = None;
     for m in stream.by_ref() {
+        span = Some(span.map_or((m.log_time, m.log_time), |(a, b)| {
+            (a.min(m.log_time), b.max(m.log_time))
+        }));
         let decoded = || cdr::decode(&m.type_name, &m.data);
         if m.topic == topics.tf_static {
             if let Some(Ok(Decoded::Tf(t))) = decoded() {
@@ -476,6 +487,7 @@ fn read_small(
             camera_message(&m, topics, &mut small);
         }
     }
+    report.bag_duration_s = span.map_or(0.0, |(a, b)| (b - a) as f64 * 1e-9);
     report.stops = stream
         .stops()
         .iter()
@@ -686,7 +698,8 @@ fn read_frames(
         path: path.to_path_buf(),
         message: e.to_string(),
     };
-    let mut sift = SiftExtractor::new(options.sift_per_box).map_err(opencv_error)?;
+    let mut sift =
+        SiftExtractor::new(options.sift_per_box, options.sift_contrast).map_err(opencv_error)?;
     // A front colour frame waits here for its depth frame (and vice versa).
     let mut pending_color: BTreeMap<usize, image::ColorFrame> = BTreeMap::new();
     let mut pending_depth: BTreeMap<usize, image::DepthFrame> = BTreeMap::new();

@@ -21,10 +21,11 @@ pub struct SiftExtractor {
 }
 
 impl SiftExtractor {
-    /// OpenCV's defaults (3 layers per octave, contrast 0.04, edge 10, σ 1.6).
-    pub fn new(per_box: usize) -> opencv::Result<SiftExtractor> {
+    /// OpenCV's SIFT with 3 layers per octave, edge threshold 10 and σ 1.6 (its
+    /// defaults) and the given contrast threshold (OpenCV's default 0.04).
+    pub fn new(per_box: usize, contrast: f64) -> opencv::Result<SiftExtractor> {
         Ok(SiftExtractor {
-            sift: SIFT::create_def()?,
+            sift: SIFT::create(0, 3, contrast, 10.0, 1.6)?,
             per_box,
         })
     }
@@ -161,7 +162,7 @@ mod tests {
                 .flat_map(|y| (0..w as i64).map(move |x| texture(x - dx, y - dy)))
                 .collect()
         };
-        let mut sift = SiftExtractor::new(200).unwrap();
+        let mut sift = SiftExtractor::new(200, 0.04).unwrap();
         let a = sift
             .in_boxes(&frame(0, 0), w, h, &[[20.0, 20.0, 100.0, 100.0]])
             .unwrap();

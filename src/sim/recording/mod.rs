@@ -140,11 +140,24 @@ pub fn frame_detections(
     let scene = Scene::build(&run.scenario, seed)?;
     let path = RoverPath::new(&run.scenario, &scene, seed)?;
     let rig = Rig::new(&run.scenario)?;
+    // The detector's episodes (miss bursts, leaf occlusions, the gap that breaks
+    // a track) are counted in keyframes; at the camera's rate they keep their
+    // length in time, so a faster camera does not break tracks more often.
+    let mut scenario = run.scenario.clone();
+    let fps = match frame_times {
+        [a, b, ..] if b > a => 1.0 / (b - a),
+        _ => scenario.run.keyframe_rate_hz,
+    };
+    let per_keyframe = (fps / scenario.run.keyframe_rate_hz).max(1e-9);
+    let d = &mut scenario.detector;
+    d.miss_burst_frames *= per_keyframe;
+    d.occlusion_frames *= per_keyframe;
+    d.track_break_frames = (f64::from(d.track_break_frames) * per_keyframe).round() as u32;
     let frames = Trajectory {
         stamps: frame_times.to_vec(),
         world_from_body: frame_times.iter().map(|t| path.pose_at(*t)).collect(),
     };
-    let detected = detector::simulate(&run.scenario, &scene, &frames, &rig, seed);
+    let detected = detector::simulate(&scenario, &scene, &frames, &rig, seed);
     Ok(detected
         .detections
         .iter()
