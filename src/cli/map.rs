@@ -51,6 +51,10 @@ pub struct MapArgs {
     /// The local ENU origin LAT,LON,ALT (default the first GNSS fix).
     #[arg(long)]
     origin: Option<String>,
+    /// Shorten the plane segments where the row bends (as `simulate
+    /// --follow-bend`).
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set, num_args = 0..=1, default_missing_value = "true")]
+    follow_bend: bool,
     /// The run's truth (default `truth.json` beside the bag folder, if any).
     #[arg(long)]
     truth: Option<PathBuf>,
@@ -130,7 +134,11 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
     let (m, mut report) = read_field_run(&args.bag, &options, &mut progress)?;
 
     let t = Instant::now();
-    let (mut graph, build) = build_graph(&m, &BuilderOptions::default()).with_context(|| {
+    let builder = BuilderOptions {
+        segments_follow_bend: args.follow_bend,
+        ..BuilderOptions::default()
+    };
+    let (mut graph, build) = build_graph(&m, &builder).with_context(|| {
         format!(
             "{}: building the graph from {} keyframes, {} detections, {} ground planes, \
              {} matched frame pairs ({} matches)",

@@ -64,10 +64,18 @@ pub fn row_headings(poses: &[SE3], row_in_body: &[Option<Vector3<f64>>]) -> Vec<
     out
 }
 
+/// How many standard errors of a window's slope its median must reach to be a
+/// bend: noisier corn lines (a real front camera's scatter 2–4° frame to frame,
+/// twice the simulator's) must not read as a bending row.
+pub const BEND_SIGNIFICANCE: f64 = 3.0;
+
 /// The row's curvature (1/m): the median |slope| of heading against path length
-/// over windows of [`WINDOW_M`]; `None` when the run is shorter than a window.
+/// over windows of [`WINDOW_M`], or 0 where that is under [`BEND_SIGNIFICANCE`]
+/// times the slopes' median standard error (the corn lines' own noise); `None`
+/// when the run is shorter than a window.
 pub fn curvature(headings: &[(f64, f64)]) -> Option<f64> {
     let mut slopes = Vec::new();
+    let mut errors = Vec::new();
     let mut end = 0;
     for start in 0..headings.len() {
         while end < headings.len() && headings[end].0 < headings[start].0 + WINDOW_M {
@@ -85,14 +93,35 @@ pub fn curvature(headings: &[(f64, f64)]) -> Option<f64> {
             (a + (s - ms) * (h - mh), b + (s - ms) * (s - ms))
         });
         if sxx > 0.0 {
-            slopes.push((sxy / sxx).abs());
+            let slope = sxy / sxx;
+            slopes.push(slope.abs());
+            if window.len() > 2 {
+                let residual2: f64 = window
+                    .iter()
+                    .map(|(s, h)| (h - mh - slope * (s - ms)).powi(2))
+                    .sum();
+                errors.push((residual2 / (n - 2.0) / sxx).sqrt());
+            }
         }
     }
     if slopes.is_empty() {
         return None;
     }
-    slopes.sort_by(f64::total_cmp);
-    Some(slopes[slopes.len() / 2])
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let bend = median(slopes);
+    let noise = if errors.is_empty() {
+        0.0
+    } else {
+        median(errors)
+    };
+    Some(if bend >= BEND_SIGNIFICANCE * noise {
+        bend
+    } else {
+        0.0
+    })
 }
 
 /// The segment length for a row of `curvature` (1/m): √(8·tol/κ), within
@@ -141,6 +170,22 @@ mod tests {
         assert_eq!(segment_length(1e-6, 5.0), 5.0);
         assert_eq!(segment_length(0.9 * STRAIGHT_BELOW, 5.0), 5.0);
         assert_eq!(segment_length(10.0, 5.0), SHORTEST_SEGMENT_M);
+    }
+
+    #[test]
+    fn a_straight_row_seen_by_noisy_corn_lines_reads_straight() {
+        // Corn lines with 0.04 rad of (deterministic, zero-mean) scatter.
+        let mut poses = Vec::new();
+        let mut rows = Vec::new();
+        for i in 0..600 {
+            poses.push(SE3::new(
+                SO3::identity(),
+                Vector3::new(0.05 * i as f64, 0.0, 0.0),
+            ));
+            let e = 0.04 * 1.7 * ((i * 7919 % 101) as f64 / 50.0 - 1.0);
+            rows.push(Some(Vector3::new(e.cos(), e.sin(), 0.0)));
+        }
+        assert_eq!(curvature(&row_headings(&poses, &rows)), Some(0.0));
     }
 
     #[test]

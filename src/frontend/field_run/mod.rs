@@ -227,7 +227,12 @@ pub fn read_field_run(
         });
     }
     let odometry = odometry_steps(&track, &keyframes);
-    let detections = keyframe_detections(&small, &keyframes, options.box_sigma_px);
+    let detections = keyframe_detections(
+        &small,
+        &keyframes,
+        options.box_sigma_px,
+        options.sync_tolerance_s,
+    );
     report.first_keyframe_ns = keyframes.first().copied();
     report.stage(
         "keyframes",
@@ -318,7 +323,30 @@ pub fn read_field_run(
         ],
     );
 
-    let (ground_planes, corn_lines) = frames.ground.into_iter().unzip();
+    let (mut ground_planes, mut corn_lines): (Vec<_>, Vec<_>) = frames.ground.into_iter().unzip();
+    // σ no smaller than the run's own frame-to-frame scatter.
+    let front_mount = rig.front.body_from_camera().unwrap_or_else(SE3::identity);
+    let a_from_b: Vec<Option<nalgebra::Rotation3<f64>>> = ground_planes
+        .windows(2)
+        .map(|w| {
+            let (a, b) = (chain.get(w[0].keyframe)?, chain.get(w[1].keyframe)?);
+            let cam_a = a.compose(&front_mount).rotation;
+            let cam_b = b.compose(&front_mount).rotation;
+            Some(nalgebra::Rotation3::from_matrix_unchecked(
+                *cam_a.inverse().compose(&cam_b).matrix(),
+            ))
+        })
+        .collect();
+    if let Some((sigma_normal, sigma_line)) =
+        planes::run_scatter(&ground_planes, &corn_lines, &a_from_b)
+    {
+        for g in &mut ground_planes {
+            g.sigma_normal = g.sigma_normal.max(sigma_normal);
+        }
+        for l in &mut corn_lines {
+            l.sigma = l.sigma.max(sigma_line);
+        }
+    }
     let m = Measurements {
         front: rig.front,
         sides: rig.sides,
@@ -602,13 +630,28 @@ fn median_gap(stamps: &[f64]) -> f64 {
 
 /// The boxes at each keyframe, numbered in keyframe, camera and message order;
 /// track names become numbers in order of first appearance per camera.
-fn keyframe_detections(small: &Small, keyframes: &[u64], sigma_px: f64) -> Vec<Detection> {
+fn keyframe_detections(
+    small: &Small,
+    keyframes: &[u64],
+    sigma_px: f64,
+    tolerance_s: f64,
+) -> Vec<Detection> {
     let mut out = Vec::new();
+    let stamps_of: Vec<Vec<u64>> = small
+        .detections
+        .iter()
+        .map(|m| m.iter().map(|(s, _)| *s).collect())
+        .collect();
     let mut track_numbers: Vec<BTreeMap<String, u64>> =
         vec![BTreeMap::new(); small.detections.len()];
     for (k, t) in keyframes.iter().enumerate() {
         for (camera, messages) in small.detections.iter().enumerate() {
-            let Ok(i) = messages.binary_search_by_key(t, |(s, _)| *s) else {
+            // The first side camera's keyframes are its own stamps; another
+            // camera's frame is the one within the synchronisation tolerance.
+            let stamps = &stamps_of[camera];
+            let Some(i) =
+                nearest(stamps, *t, tolerance_s).and_then(|s| stamps.binary_search(&s).ok())
+            else {
                 continue;
             };
             for (name, bbox) in &messages[i].1 {

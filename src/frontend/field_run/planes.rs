@@ -75,6 +75,46 @@ pub fn observe(
     ))
 }
 
+/// The run's own frame-to-frame scatter of the ground normals and the corn lines
+/// (rad, per tangent axis): the angle between consecutive keyframes'
+/// observations, the second turned into the first's camera by the odometry
+/// (`a_from_b[i]` takes observation i + 1's camera frame to observation i's).
+/// Two independent errors of σ per axis differ by a Rayleigh angle whose median
+/// is σ·√2·√(2 ln 2), so σ = median / 1.665. `None` with fewer than 10 pairs.
+pub fn run_scatter(
+    ground: &[GroundPlaneObservation],
+    lines: &[CornLineObservation],
+    a_from_b: &[Option<nalgebra::Rotation3<f64>>],
+) -> Option<(f64, f64)> {
+    let angle = |a: &Vector3<f64>, b: &Vector3<f64>| {
+        (a.dot(b) / (a.norm() * b.norm()).max(1e-12))
+            .clamp(-1.0, 1.0)
+            .acos()
+    };
+    let (mut normals, mut directions) = (Vec::new(), Vec::new());
+    for i in 0..ground.len().saturating_sub(1) {
+        let (Some(Some(r)), true) = (
+            a_from_b.get(i),
+            ground[i + 1].keyframe == ground[i].keyframe + 1,
+        ) else {
+            continue;
+        };
+        normals.push(angle(&ground[i].normal, &(r * ground[i + 1].normal)));
+        if let (Some(la), Some(lb)) = (lines.get(i), lines.get(i + 1)) {
+            directions.push(angle(&la.direction, &(r * lb.direction)));
+        }
+    }
+    if normals.len() < 10 || directions.len() < 10 {
+        return None;
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let rayleigh = std::f64::consts::SQRT_2 * (2.0 * std::f64::consts::LN_2).sqrt();
+    Some((median(normals) / rayleigh, median(directions) / rayleigh))
+}
+
 /// The statistical σ of a PCA plane and line fit over `points` with
 /// eigenvalues λ₀ ≤ λ₁ ≤ λ₂ of their scatter (per point): the normal tilts
 /// about the plane's short axis by √(λ₀/(N·λ₁)), the offset by √(λ₀/N), the
