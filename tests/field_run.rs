@@ -216,3 +216,50 @@ fn a_corrupt_frame_is_skipped_and_counted() {
         "{summary}"
     );
 }
+
+#[test]
+fn both_rows_map_from_two_side_cameras() {
+    let dir = common::scratch("fieldrun", "two");
+    let run = dir.join("run");
+    ok(&[
+        "simulate",
+        "--preset",
+        "conventional",
+        "--seed",
+        "4",
+        "--length-m",
+        "3",
+        "--set",
+        "run.headland_m=0.5",
+        "--set",
+        "cameras.side_cameras=2",
+        "--render",
+        "--fps",
+        "10",
+        "--force",
+        "-o",
+        s(&run),
+    ]);
+    let summary = map_json(&run.join("bag"), &dir.join("map"), &["--two-sides"]);
+    let graph: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("map/graph.json")).unwrap()).unwrap();
+    let cameras: Vec<&str> = graph["cameras"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(cameras, ["front", "side", "side_left"]);
+    let on_left = graph["factors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["kind"] == "stalk_detection" && f["measurement"]["camera"] == 2)
+        .count();
+    assert!(on_left > 20, "{on_left} boxes of the left row");
+    let m = &summary["metrics"];
+    assert!(
+        m["eps1_cm"].as_f64().unwrap() < 1.2 && m["recall"].as_f64().unwrap() > 0.9,
+        "{m}"
+    );
+}
