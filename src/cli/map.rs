@@ -17,7 +17,7 @@ use crate::eval::evaluate;
 use crate::eval::mapped_truth::mapped_truth;
 use crate::frontend::builder::BuilderOptions;
 use crate::frontend::field_run::topics::Topics;
-use crate::frontend::field_run::{read_field_run, FieldRunOptions, FieldRunReport, StageReport};
+use crate::frontend::field_run::{read_field_run, FieldRunOptions, StageReport};
 use crate::geo::GeoOrigin;
 use crate::graph::io::{write_atomically, GraphSelection};
 use crate::mapping::{build_graph, joint_solver_options, run};
@@ -151,8 +151,7 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
         )
     })?;
     graph.origin = report.origin;
-    stage(
-        &mut report,
+    report.stage(
         "build",
         t,
         &[("stalks", build.stalks), ("factors", graph.factors.len())],
@@ -175,8 +174,7 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
     result
         .write(&result_path)
         .with_context(|| format!("{}: cannot write", result_path.display()))?;
-    stage(
-        &mut report,
+    report.stage(
         "solve",
         t,
         &[
@@ -213,7 +211,7 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
             .with_context(|| format!("{}: cannot write", truth_out.display()))?;
         files.push(truth_out);
         metrics = Some(evaluate(&result, &graph, &truth)?);
-        stage(&mut report, "evaluate", t, &[]);
+        report.stage("evaluate", t, &[]);
     }
     let summary = Summary {
         bag: args.bag.clone(),
@@ -250,16 +248,6 @@ fn bag_folder(bag: &Path) -> PathBuf {
     } else {
         bag.parent().unwrap_or(Path::new(".")).to_path_buf()
     }
-}
-
-fn stage(report: &mut FieldRunReport, name: &str, start: Instant, counts: &[(&str, usize)]) {
-    report.stages.insert(
-        name.to_string(),
-        StageReport {
-            seconds: start.elapsed().as_secs_f64(),
-            counts: counts.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
-        },
-    );
 }
 
 fn print_summary(s: &Summary) {

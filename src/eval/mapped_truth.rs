@@ -82,8 +82,7 @@ pub fn mapped_truth(
             continue;
         };
         let (header, list) = *d;
-        let t =
-            (i64::from(header.stamp.sec) * 1_000_000_000 + i64::from(header.stamp.nanosec)) as u64;
+        let t = header.stamp.nanoseconds();
         let Some(k) = nearest_keyframe(&index, t) else {
             continue;
         };

@@ -16,6 +16,11 @@ impl Time {
     pub fn seconds(&self) -> f64 {
         self.sec as f64 + self.nanosec as f64 * 1e-9
     }
+
+    /// Nanoseconds since the epoch; a stamp before it counts as 0.
+    pub fn nanoseconds(&self) -> u64 {
+        (i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)).max(0) as u64
+    }
 }
 
 pub(super) fn time(r: &mut CdrReader) -> Result<Time, CdrError> {

@@ -133,7 +133,8 @@ pub struct FieldRunReport {
 }
 
 impl FieldRunReport {
-    fn stage(&mut self, name: &str, start: Instant, counts: &[(&str, usize)]) {
+    /// Records stage `name`, begun at `start`, with its counts.
+    pub fn stage(&mut self, name: &str, start: Instant, counts: &[(&str, usize)]) {
         self.stages.insert(
             name.to_string(),
             StageReport {
@@ -167,10 +168,6 @@ struct Small {
     /// Per side camera: (stamp ns, boxes with their track names), sorted.
     detections: Vec<Vec<(u64, Vec<(String, [f64; 4])>)>>,
     skipped: usize,
-}
-
-fn stamp_ns(stamp: &cdr::Time) -> u64 {
-    (i64::from(stamp.sec) * 1_000_000_000 + i64::from(stamp.nanosec)).max(0) as u64
 }
 
 /// Reads `path` into measurements; `progress(done, total)` follows the
@@ -464,7 +461,7 @@ fn read_small(
                         let c = &o.pose_covariance;
                         // ROS orders (x, y, z, rot x, rot y, rot z); ours (ω, ρ).
                         small.odom.push(OdomSample {
-                            t_ns: stamp_ns(&o.header.stamp),
+                            t_ns: o.header.stamp.nanoseconds(),
                             pose,
                             variances: [c[21], c[28], c[35], c[0], c[7], c[14]],
                         });
@@ -481,7 +478,7 @@ fn read_small(
                         small.accel_sd = Some(var.sqrt());
                     }
                     small.imu.push((
-                        stamp_ns(&i.header.stamp) as f64 * 1e-9,
+                        i.header.stamp.nanoseconds() as f64 * 1e-9,
                         Vector3::from(i.linear_acceleration),
                     ));
                 }
@@ -507,7 +504,7 @@ fn read_small(
                             )
                         })
                         .collect();
-                    small.detections[c].push((stamp_ns(&header.stamp), boxes));
+                    small.detections[c].push((header.stamp.nanoseconds(), boxes));
                 }
                 _ => small.skipped += 1,
             }
@@ -597,8 +594,8 @@ fn camera_message(m: &BagMessage, topics: &Topics, small: &mut Small) {
             }
         } else if t.is_color(&m.topic) || t.is_depth(&m.topic) {
             match cdr::decode_header(&m.data) {
-                Ok(h) if t.is_color(&m.topic) => streams.color.push(stamp_ns(&h.stamp)),
-                Ok(h) => streams.depth.push(stamp_ns(&h.stamp)),
+                Ok(h) if t.is_color(&m.topic) => streams.color.push(h.stamp.nanoseconds()),
+                Ok(h) => streams.depth.push(h.stamp.nanoseconds()),
                 Err(_) => small.skipped += 1,
             }
         } else {
@@ -758,7 +755,7 @@ fn read_frames(
         let Ok(header) = cdr::decode_header(&m.data) else {
             continue;
         };
-        let t = stamp_ns(&header.stamp);
+        let t = header.stamp.nanoseconds();
         let wanted = if is_front_color {
             front_color.contains_key(&t)
         } else if is_front_depth {

@@ -48,7 +48,7 @@ impl Fix {
         } else {
             UNKNOWN_FIX_SIGMA_M
         };
-        let t = f64::from(f.header.stamp.sec) + f64::from(f.header.stamp.nanosec) * 1e-9;
+        let t = f.header.stamp.seconds();
         Some(Fix {
             t,
             latitude: f.latitude,
