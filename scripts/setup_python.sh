@@ -22,6 +22,11 @@ fi
 if ! .venv/bin/python -c "import importlib.metadata as m; assert m.version('rosbags') == '0.11.9'" 2>/dev/null; then
     .venv/bin/pip install --quiet rosbags==0.11.9
 fi
+# The stalk detector's runtime (the library ort loads, frontend/detector/runtime.rs),
+# and pycocotools, the reference the COCO scores are checked against.
+if ! .venv/bin/python -c "import onnxruntime, pycocotools, onnx; assert onnxruntime.__version__ == '1.32.0'" 2>/dev/null; then
+    .venv/bin/pip install --quiet onnxruntime==1.32.0 pycocotools==2.0.11 onnx==1.24.0
+fi
 if ! .venv/bin/python -c "import cv2; assert cv2.__version__ == '4.10.0'" 2>/dev/null; then
     .venv/bin/pip install --quiet opencv-python-headless==4.10.0.84
 fi

@@ -101,6 +101,17 @@ fn a_rendered_run_is_a_bag_with_every_topic_and_every_message_decodes() {
     for image in annotations["images"].as_array().unwrap() {
         assert!(coco.join(image["file_name"].as_str().unwrap()).exists());
     }
+    // Slivers under 1/300 of the frame are iscrowd (ignored by COCOeval), and
+    // the rule is written into the file.
+    let pixels = 640.0 * 480.0;
+    for a in annotations["annotations"].as_array().unwrap() {
+        let crowd = a["area"].as_f64().unwrap() < pixels / 300.0;
+        assert_eq!(a["iscrowd"].as_u64().unwrap() == 1, crowd, "{a}");
+    }
+    assert!(annotations["info"]["crowd_rule"]
+        .as_str()
+        .unwrap()
+        .contains("1/300"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

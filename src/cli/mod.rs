@@ -3,6 +3,7 @@
 
 mod bag;
 mod bal;
+mod detect;
 mod export;
 mod field;
 mod g2o;
@@ -53,6 +54,10 @@ enum Command {
     /// A recorded field run (ROS 2 bag) to its graph and map:
     /// OUT/{graph.json, <config>.result.json} (and truth.json for a rendered run).
     Map(map::MapArgs),
+    /// The stalk detector on a run's side frames: COCO results.
+    Detect(detect::DetectArgs),
+    /// COCO AP, AP50, AP75 and AR100 of detections against truth boxes.
+    EvalDetections(detect::EvalDetectionsArgs),
     /// Run a configuration (paper or joint) on one graph file or a batch of them.
     Optimize(optimize::OptimizeArgs),
     /// Accuracy of a result against the run's truth.
@@ -72,6 +77,8 @@ pub fn main() -> ExitCode {
         Command::Simulate(args) => field::simulate_command(args),
         Command::Realism(args) => realism::realism_command(args),
         Command::Map(args) => map::map_command(args),
+        Command::Detect(args) => detect::detect_command(args),
+        Command::EvalDetections(args) => detect::eval_detections_command(args),
         Command::Optimize(args) => optimize::optimize_command(args),
         Command::Eval(args) => field::eval_command(args),
         Command::Ablate(args) => field::ablate_command(args),

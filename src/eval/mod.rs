@@ -11,6 +11,7 @@
 
 pub mod ablation;
 pub mod alignment;
+pub mod coco;
 pub mod mapped_truth;
 pub mod table;
 pub mod tum;

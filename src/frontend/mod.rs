@@ -7,6 +7,7 @@
 //! - [`sfm_distance`], [`convex_distance`]: the corn plane's distance from SfM.
 //! - [`stem_surface`]: the SfM distance moved from the stems' facing surface to their axes.
 //! - [`cut_boxes`]: the axis of a box cut by the image border.
+//! - [`detector`]: the stalk detector (ONNX Runtime) on the side camera's frames.
 //! - [`row_bend`]: how sharply the row bends, and the plane segment length that follows it.
 //! - [`camera`]: pinhole cameras on the body (defined in [`crate::graph::camera`]).
 //! - [`observations`]: the measurements of one field run, as plain values.
@@ -17,6 +18,7 @@ pub use crate::graph::camera;
 pub mod builder;
 pub mod convex_distance;
 pub mod cut_boxes;
+pub mod detector;
 pub mod field_run;
 pub mod gravity;
 pub mod ground_plane;

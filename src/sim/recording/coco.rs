@@ -4,12 +4,27 @@
 //! (only its visible part, from the renderer's id buffer), `area` the visible
 //! pixel count, and the truth stalk id kept as `stalk_id`.
 //!
+//! Not every visible sliver is a stalk a detector should be asked for: a box
+//! whose visible pixels are under [`CROWD_FRACTION`] of the image (1024 px at
+//! 640×480: a stalk's foot at the frame's border, a gap between two leaves) is
+//! written with `iscrowd = 1`, which COCOeval ignores (neither a hit nor a
+//! miss). The rule is kept in `info.crowd_rule`, so every score uses it.
+//!
 //! Written into a sibling staging folder and moved into place at the end, so a
 //! run killed half-way leaves no `DIR` that looks complete and an old one intact.
 
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
+
+/// Visible pixels, as a fraction of the image, under which a box is `iscrowd`.
+pub const CROWD_FRACTION: f64 = 1.0 / 300.0;
+
+/// Whether a box of `pixels` visible pixels in a `width`×`height` image is one
+/// no detector should be asked for (see the module's documentation).
+pub fn is_crowd(pixels: u32, width: u32, height: u32) -> bool {
+    f64::from(pixels) < CROWD_FRACTION * f64::from(width) * f64::from(height)
+}
 
 /// One stalk's visible box: [x_min, y_min, x_max, y_max] in pixel edges.
 #[derive(Clone, Debug, PartialEq)]
@@ -99,7 +114,7 @@ impl CocoWriter {
                 category_id: 1,
                 bbox: [x0, y0, x1 - x0, y1 - y0],
                 area: f64::from(b.pixels),
-                iscrowd: 0,
+                iscrowd: u8::from(is_crowd(b.pixels, width, height)),
                 stalk_id: b.stalk_id,
             });
         }
@@ -112,6 +127,10 @@ impl CocoWriter {
             "info": {
                 "description": "rowslam rendered side-camera frames (simulated corn row)",
                 "version": "1",
+                "crowd_rule": format!(
+                    "iscrowd = 1 when a box's visible pixels are under 1/{:.0} of the image",
+                    1.0 / CROWD_FRACTION
+                ),
             },
             "licenses": [],
             "images": self.images,
@@ -121,6 +140,20 @@ impl CocoWriter {
         let text = serde_json::to_vec(&doc).map_err(std::io::Error::other)?;
         std::fs::write(self.staging.join("annotations.json"), text)?;
         crate::graph::io::replace_dir(&self.staging, &self.target)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slivers_under_a_three_hundredth_of_the_frame_are_crowd() {
+        // 640×480 / 300 = 1024 px.
+        assert!(is_crowd(1023, 640, 480));
+        assert!(!is_crowd(1024, 640, 480));
+        // 424×240 / 300 = 339.2 px.
+        assert!(is_crowd(339, 424, 240) && !is_crowd(340, 424, 240));
     }
 }
 
