@@ -113,6 +113,24 @@ fn main() {
             t_theirs.push(t0.elapsed().as_secs_f64() * 1e3);
         }
     }
+    // The pre-processing alone (resize and normalisation), for the breakdown.
+    let format = rowslam::frontend::detector::InputFormat {
+        width: 320,
+        height: 240,
+        scale: 1.0 / 255.0,
+        mean: [0.485, 0.456, 0.406],
+        std: [0.229, 0.224, 0.225],
+    };
+    let t_pre: Vec<f64> = frames
+        .iter()
+        .map(|f| {
+            let t0 = Instant::now();
+            std::hint::black_box(rowslam::frontend::detector::preprocess::input_tensor(
+                f, &format,
+            ));
+            t0.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
     println!("| detector | frames | median (ms) | p10 (ms) | p90 (ms) | FPS at the median |");
     println!("|---|---:|---:|---:|---:|---:|");
     let row = |name: &str, t: &[f64]| {
@@ -126,6 +144,7 @@ fn main() {
         );
     };
     row(&format!("rowslam ({})", ours.describe()), &t_ours);
+    row("of which the resize and normalisation to 320×240", &t_pre);
     if theirs.is_some() {
         row("torchvision Faster R-CNN MobileNetV3-Large FPN", &t_theirs);
     } else {

@@ -80,7 +80,8 @@ def load_split(folders):
 
 
 def resize(pil):
-    """Area averaging (a box filter), as src/frontend/detector.rs resizes."""
+    """Area averaging (a box filter): at 640x480 -> 320x240 the exact 2x2 mean
+    that src/frontend/detector/preprocess.rs takes too."""
     if pil.size == (INPUT_W, INPUT_H):
         return pil
     return pil.resize((INPUT_W, INPUT_H), Image.BOX)

@@ -1,6 +1,8 @@
-//! The detector's input tensor from an RGB frame: resized by area averaging (a
-//! box filter, as the training script's PIL `Image.BOX`), rounded to 8 bits as
-//! training saw it, scaled and normalised per channel, in NCHW order.
+//! The detector's input tensor from an RGB frame: resized by area averaging
+//! (each input pixel weighted by its overlap, as OpenCV's `INTER_AREA`; at the
+//! training frames' exact 2× it is the 2×2 mean the training script's PIL
+//! `Image.BOX` takes), rounded to 8 bits as training saw it, scaled and
+//! normalised per channel, in NCHW order.
 
 use crate::bag::image::ColorFrame;
 
@@ -19,10 +21,14 @@ pub struct InputFormat {
 pub fn input_tensor(frame: &ColorFrame, format: &InputFormat) -> Vec<f32> {
     let resized = resize_area(frame, format.width, format.height);
     let plane = format.width * format.height;
+    // One table per channel: an 8-bit value's normalised float.
+    let table: [[f32; 256]; 3] = std::array::from_fn(|c| {
+        std::array::from_fn(|v| (v as f32 * format.scale - format.mean[c]) / format.std[c])
+    });
     let mut out = vec![0.0f32; 3 * plane];
     for (i, px) in resized.chunks_exact(3).enumerate() {
         for c in 0..3 {
-            out[c * plane + i] = (f32::from(px[c]) * format.scale - format.mean[c]) / format.std[c];
+            out[c * plane + i] = table[c][usize::from(px[c])];
         }
     }
     out
@@ -34,6 +40,9 @@ pub fn resize_area(frame: &ColorFrame, width: usize, height: usize) -> Vec<u8> {
     let (w, h) = (frame.width as usize, frame.height as usize);
     if (w, h) == (width, height) {
         return frame.rgb.clone();
+    }
+    if w % width == 0 && h % height == 0 {
+        return resize_by_blocks(frame, w / width, h / height);
     }
     let xs = footprints(w, width);
     let ys = footprints(h, height);
@@ -57,6 +66,29 @@ pub fn resize_area(frame: &ColorFrame, width: usize, height: usize) -> Vec<u8> {
                 out[o + c] = (sum[c] / total).round().clamp(0.0, 255.0) as u8;
             }
         }
+    }
+    out
+}
+
+/// An integer factor: the mean of each `kx`×`ky` block, rounded half up, in
+/// integers (the same values as the general path, a tenth of its time).
+fn resize_by_blocks(frame: &ColorFrame, kx: usize, ky: usize) -> Vec<u8> {
+    let w = frame.width as usize;
+    let (width, height) = (w / kx, frame.height as usize / ky);
+    let n = (kx * ky) as u32;
+    let mut sums = vec![0u32; width * 3];
+    let mut out = Vec::with_capacity(width * height * 3);
+    for oy in 0..height {
+        sums.iter_mut().for_each(|v| *v = 0);
+        for row in frame.rgb[oy * ky * w * 3..(oy + 1) * ky * w * 3].chunks_exact(w * 3) {
+            for (x, px) in row.chunks_exact(3).enumerate() {
+                let o = (x / kx) * 3;
+                for c in 0..3 {
+                    sums[o + c] += u32::from(px[c]);
+                }
+            }
+        }
+        out.extend(sums.iter().map(|&v| ((2 * v + n) / (2 * n)) as u8));
     }
     out
 }
@@ -95,6 +127,34 @@ mod tests {
         let rgb = grey.iter().flat_map(|&g| [g, g / 2, 255 - g]).collect();
         let out = resize_area(&frame(4, 2, rgb), 2, 1);
         assert_eq!(out, vec![15, 8, 240, 115, 58, 140]);
+    }
+
+    #[test]
+    fn the_integer_path_equals_the_general_one() {
+        // 6×4 → 3×2 and 2×1 by blocks, against the overlap-weighted path.
+        let rgb: Vec<u8> = (0..6 * 4 * 3)
+            .map(|i| ((i * 37 + 11) % 256) as u8)
+            .collect();
+        let f = frame(6, 4, rgb);
+        for (w, h) in [(3, 2), (2, 1), (6, 2)] {
+            let (xs, ys) = (footprints(6, w), footprints(4, h));
+            let mut general = Vec::new();
+            for row in &ys {
+                for col in &xs {
+                    for c in 0..3 {
+                        let (mut sum, mut total) = (0.0, 0.0);
+                        for &(y, wy) in row {
+                            for &(x, wx) in col {
+                                sum += wy * wx * f64::from(f.rgb[(y * 6 + x) * 3 + c]);
+                                total += wy * wx;
+                            }
+                        }
+                        general.push((sum / total).round() as u8);
+                    }
+                }
+            }
+            assert_eq!(resize_area(&f, w, h), general, "{w}×{h}");
+        }
     }
 
     #[test]
