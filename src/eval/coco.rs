@@ -403,7 +403,9 @@ mod tests {
             det(2, [5.0, 5.0, 20.0, 40.0], 0.8),
         ];
         let s = evaluate(&[1, 2], &gt, &dt);
-        assert_eq!((s.ap, s.ap50, s.ap75, s.ar100), (1.0, 1.0, 1.0, 1.0));
+        for v in [s.ap, s.ap50, s.ap75, s.ar100] {
+            assert!((v - 1.0).abs() < 1e-12, "{s:?}");
+        }
     }
 
     #[test]
@@ -412,7 +414,8 @@ mod tests {
         let gt = [truth(1, [0.0, 0.0, 10.0, 60.0], false)];
         let dt = [det(1, [0.0, 0.0, 10.0, 40.0], 0.9)];
         let s = evaluate(&[1], &gt, &dt);
-        assert_eq!(s.ap50, 1.0);
+        // Precision is tp / (tp + fp + ε), as pycocotools (np.spacing(1)).
+        assert!((s.ap50 - 1.0).abs() < 1e-12);
         assert_eq!(s.ap75, 0.0);
         assert!((s.ap - 0.4).abs() < 1e-12);
         assert!((s.ar100 - 0.4).abs() < 1e-12);
@@ -447,7 +450,7 @@ mod tests {
             det(1, [0.0, 0.0, 10.0, 10.0], 0.9),
         ];
         let s = evaluate(&[1], &gt, &dt);
-        assert_eq!((s.ap, s.ar100), (1.0, 1.0));
+        assert!((s.ap - 1.0).abs() < 1e-12 && s.ar100 == 1.0, "{s:?}");
         assert_eq!((s.truth_boxes, s.crowd_boxes), (1, 1));
     }
 
