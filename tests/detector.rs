@@ -375,3 +375,91 @@ fn a_frame_whose_bytes_do_not_match_its_size_is_a_named_error() {
     };
     assert!(detector.detect(&odd).unwrap().is_empty());
 }
+
+#[test]
+fn sort_on_the_models_boxes_follows_each_true_stalk_with_one_track() {
+    // The detector's boxes of the unseen row, tracked by SORT with the image's
+    // motion compensated; each box labelled with the truth box it overlaps
+    // (IoU ≥ 0.5) from the COCO export.
+    use rowslam::frontend::tracking::{Sort, SortOptions};
+    use std::collections::BTreeMap;
+    let (run, coco) = rendered();
+    let dir = common::scratch("detector", "sort");
+    let detections = dir.join("detections.json");
+    ok(&[
+        "detect",
+        s(run),
+        "--score-threshold",
+        "0.3",
+        "-o",
+        s(&detections),
+    ]);
+    let dets = json(&std::fs::read_to_string(&detections).unwrap());
+    let gt = json(&std::fs::read_to_string(coco.join("annotations.json")).unwrap());
+    let xyxy = |v: &serde_json::Value| {
+        let b: Vec<f64> = v
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        [b[0], b[1], b[0] + b[2], b[1] + b[3]]
+    };
+    let mut by_image: BTreeMap<u64, Vec<[f64; 4]>> = BTreeMap::new();
+    for d in dets.as_array().unwrap() {
+        by_image
+            .entry(d["image_id"].as_u64().unwrap())
+            .or_default()
+            .push(xyxy(&d["bbox"]));
+    }
+    let mut truth: BTreeMap<u64, Vec<([f64; 4], u64)>> = BTreeMap::new();
+    for a in gt["annotations"].as_array().unwrap() {
+        truth
+            .entry(a["image_id"].as_u64().unwrap())
+            .or_default()
+            .push((xyxy(&a["bbox"]), a["stalk_id"].as_u64().unwrap()));
+    }
+    let images = gt["images"].as_array().unwrap().len() as u64;
+    let mut sort = Sort::new(SortOptions::default());
+    // track → (true stalk → boxes)
+    let mut tracks: BTreeMap<u64, BTreeMap<u64, usize>> = BTreeMap::new();
+    for image in 1..=images {
+        let boxes = by_image.get(&image).cloned().unwrap_or_default();
+        for (b, id) in boxes.iter().zip(sort.update(&boxes)) {
+            let label = truth.get(&image).and_then(|t| {
+                t.iter()
+                    .find(|(g, _)| rowslam::frontend::detector::boxes::iou(b, g) >= 0.5)
+                    .map(|(_, s)| *s)
+            });
+            if let (Some(id), Some(stalk)) = (id, label) {
+                *tracks.entry(id).or_default().entry(stalk).or_default() += 1;
+            }
+        }
+    }
+    let total: usize = tracks.values().flat_map(|t| t.values()).sum();
+    let majority: usize = tracks
+        .values()
+        .map(|t| t.values().max().copied().unwrap_or(0))
+        .sum();
+    let mut tracks_per_stalk: BTreeMap<u64, usize> = BTreeMap::new();
+    for t in tracks.values() {
+        let (stalk, _) = t.iter().max_by_key(|(_, n)| **n).unwrap();
+        *tracks_per_stalk.entry(*stalk).or_default() += 1;
+    }
+    let purity = majority as f64 / total as f64;
+    let per_stalk = tracks.len() as f64 / tracks_per_stalk.len() as f64;
+    eprintln!(
+        "SORT: {total} boxes, {} tracks, {} stalks, purity {purity:.4}",
+        tracks.len(),
+        tracks_per_stalk.len()
+    );
+    assert!(total > 150, "{total} tracked boxes");
+    assert!(
+        purity >= 0.98,
+        "a track's boxes are one stalk's: purity {purity}"
+    );
+    assert!(
+        per_stalk <= 1.5,
+        "tracks per stalk {per_stalk}: {tracks_per_stalk:?}"
+    );
+}

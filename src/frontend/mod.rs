@@ -8,6 +8,7 @@
 //! - [`stem_surface`]: the SfM distance moved from the stems' facing surface to their axes.
 //! - [`cut_boxes`]: the axis of a box cut by the image border.
 //! - [`detector`]: the stalk detector (ONNX Runtime) on the side camera's frames.
+//! - [`tracking`]: SORT, the box tracker, with the image's motion compensated.
 //! - [`row_bend`]: how sharply the row bends, and the plane segment length that follows it.
 //! - [`camera`]: pinhole cameras on the body (defined in [`crate::graph::camera`]).
 //! - [`observations`]: the measurements of one field run, as plain values.
@@ -27,6 +28,7 @@ pub mod observations;
 pub mod row_bend;
 pub mod sfm_distance;
 pub mod stem_surface;
+pub mod tracking;
 
 pub use crate::graph::camera::{Camera, Intrinsics};
 pub use observations::Measurements;
