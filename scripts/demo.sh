@@ -3,7 +3,8 @@
 # 0. A recorded field run mapped from its bag: a 5 m conventional row rendered at
 #    10 Hz (a ROS 2 bag of three RGB-D cameras, IMU, odometry, GNSS and the
 #    detector's boxes), `rowslam map` on the bag, its metrics against the run's
-#    truth, and the map exported to rerun.
+#    truth, and the map exported to rerun; the stalk detector on the run's side
+#    frames (`rowslam detect`), scored against the frames' truth boxes.
 # 1. The corn row in datasets/field/conventional-10m (a simulated 10 m run; its
 #    README line says how to regenerate it): the paper's estimator and the joint
 #    optimizer, and their accuracy against the run's truth; the joint map (with
@@ -15,16 +16,22 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=$(scripts/build.sh)
+# .venv: the ONNX Runtime library the detector loads, and the rerun viewer.
+scripts/setup_python.sh
 out=${OUT:-out/demo}
 mkdir -p "$out"
 echo "== a field run from its bag: render 5 m at 10 Hz, then rowslam map"
-if [ ! -f "$out/run/bag/metadata.yaml" ]; then
+if [ ! -f "$out/run/bag/metadata.yaml" ] || [ ! -f "$out/run-coco/annotations.json" ]; then
     "$bin" simulate --preset conventional --seed 1 --length-m 5 --render --fps 10 \
-        -o "$out/run" --force
+        --export-coco "$out/run-coco" -o "$out/run" --force
 fi
 "$bin" map "$out/run/bag" -o "$out/bag-map" --force
 "$bin" export "$out/bag-map/joint.result.json" --rerun "$out/bag-map.rrd"
-echo "open the map with: rerun $out/bag-map.rrd"
+echo "open the map with: .venv/bin/rerun $out/bag-map.rrd"
+echo
+echo "== the stalk detector (datasets/models/stalk_detector.onnx) on the run's side frames"
+"$bin" detect "$out/run" -o "$out/detections.json"
+"$bin" eval-detections "$out/run-coco/annotations.json" "$out/detections.json"
 echo
 run=datasets/field/conventional-10m
 echo "== corn row $run: paper vs joint (metrics against $run/truth.json)"
