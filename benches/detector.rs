@@ -18,10 +18,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-use rowslam::bag::cdr::{self, Decoded};
-use rowslam::bag::image::{decode_color, ColorFrame};
-use rowslam::bag::stream::BagStream;
-use rowslam::frontend::detector::{Detector, DetectorOptions};
+use rowslam::bag::image::ColorFrame;
+use rowslam::frontend::detector::{frames, Detector, DetectorOptions};
 
 fn target_dir() -> PathBuf {
     std::env::var_os("CARGO_TARGET_DIR")
@@ -60,13 +58,10 @@ fn frames() -> Vec<ColorFrame> {
             String::from_utf8_lossy(&out.stderr)
         );
     }
-    BagStream::open(&run.join("bag"))
+    let side = rowslam::frontend::field_run::topics::CameraTopics::realsense("side");
+    frames::color_frames(&run.join("bag"), &side)
         .unwrap()
-        .filter(|m| m.topic.starts_with("/side/color/image_raw"))
-        .filter_map(|m| match cdr::decode(&m.type_name, &m.data) {
-            Some(Ok(Decoded::Image(img))) => decode_color(&img).ok(),
-            _ => None,
-        })
+        .filter_map(|f| f.frame.ok())
         .collect()
 }
 

@@ -14,7 +14,7 @@ use std::sync::OnceLock;
 
 use common::{err, ok, s};
 use rowslam::bag::image::ColorFrame;
-use rowslam::frontend::detector::{Detector, DetectorError, DetectorOptions};
+use rowslam::frontend::detector::{frames, Detector, DetectorError, DetectorOptions};
 
 fn python() -> PathBuf {
     common::tools_python().expect("the test venv (scripts/setup_python.sh) is needed")
@@ -63,19 +63,28 @@ fn json(text: &str) -> serde_json::Value {
     serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("{e}: {text}"))
 }
 
-/// pycocotools' scores of `detections` against `truth`.
-fn pycocotools(truth: &Path, detections: &Path) -> serde_json::Value {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/coco_eval.py");
+/// The JSON a script of `scripts/` prints, run by the test venv's Python.
+fn script_json(script: &str, args: &[&str]) -> serde_json::Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scripts")
+        .join(script);
     let out = Command::new(python())
-        .args([s(&script), s(truth), s(detections)])
+        .arg(&script)
+        .args(args)
         .output()
         .unwrap();
     assert!(
         out.status.success(),
-        "{}",
+        "{}: {}",
+        script.display(),
         String::from_utf8_lossy(&out.stderr)
     );
     json(&String::from_utf8_lossy(&out.stdout))
+}
+
+/// pycocotools' scores of `detections` against `truth`.
+fn pycocotools(truth: &Path, detections: &Path) -> serde_json::Value {
+    script_json("coco_eval.py", &[s(truth), s(detections)])
 }
 
 fn assert_same_scores(ours: &serde_json::Value, theirs: &serde_json::Value, what: &str) {
@@ -189,33 +198,25 @@ fn coco_scores_equal_pycocotools_on_perturbed_truth_boxes() {
     );
 }
 
-/// The first side frame of the rendered row (640×480, twice the model's input).
-fn first_side_frame() -> ColorFrame {
-    use rowslam::bag::cdr::{self, Decoded};
+/// The rendered row's side frames (640×480, twice the model's input).
+fn side_frames() -> Vec<ColorFrame> {
     let (run, _) = rendered();
-    for m in rowslam::bag::stream::BagStream::open(&run.join("bag")).unwrap() {
-        if m.topic.starts_with("/side/color/image_raw") {
-            if let Some(Ok(Decoded::Image(img))) = cdr::decode(&m.type_name, &m.data) {
-                return rowslam::bag::image::decode_color(&img).unwrap();
-            }
-        }
-    }
-    panic!("no side frame");
+    let side = rowslam::frontend::field_run::topics::CameraTopics::realsense("side");
+    frames::color_frames(&run.join("bag"), &side)
+        .unwrap()
+        .map(|f| f.frame.unwrap())
+        .collect()
+}
+
+fn first_side_frame() -> ColorFrame {
+    side_frames().swap_remove(0)
 }
 
 /// A frame with stalks in view: the one of the row's middle.
 fn middle_side_frame() -> ColorFrame {
-    use rowslam::bag::cdr::{self, Decoded};
-    let (run, _) = rendered();
-    let frames: Vec<_> = rowslam::bag::stream::BagStream::open(&run.join("bag"))
-        .unwrap()
-        .filter(|m| m.topic.starts_with("/side/color/image_raw"))
-        .collect();
-    let m = &frames[frames.len() / 2];
-    let Some(Ok(Decoded::Image(img))) = cdr::decode(&m.type_name, &m.data) else {
-        panic!("undecodable side frame");
-    };
-    rowslam::bag::image::decode_color(&img).unwrap()
+    let mut frames = side_frames();
+    let middle = frames.len() / 2;
+    frames.swap_remove(middle)
 }
 
 /// Rust and Python onnxruntime + numpy agree on one frame's boxes.
@@ -232,24 +233,16 @@ fn compare_with_python(model: &Path, frame: &ColorFrame, threshold: f64) -> usiz
         model.file_stem().unwrap().to_string_lossy()
     ));
     std::fs::write(&raw, &frame.rgb).unwrap();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/onnx_reference.py");
-    let out = Command::new(python())
-        .args([
-            s(&script),
+    let theirs = script_json(
+        "onnx_reference.py",
+        &[
             s(model),
             s(&raw),
             &frame.width.to_string(),
             &frame.height.to_string(),
             &threshold.to_string(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+        ],
     );
-    let theirs = json(&String::from_utf8_lossy(&out.stdout));
     let theirs = theirs.as_array().unwrap();
     assert_eq!(ours.len(), theirs.len(), "{ours:?}\nvs {theirs:?}");
     for (a, b) in ours.iter().zip(theirs) {

@@ -8,7 +8,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use crate::bag::cdr::{self, Decoded};
-use crate::bag::image;
+use crate::bag::image::{self, ColorFrame};
 use crate::bag::stream::BagStream;
 use crate::bag::BagError;
 use crate::frontend::field_run::topics::CameraTopics;
@@ -30,8 +30,8 @@ pub struct FrameDetections {
 pub struct FramesReport {
     pub frames: Vec<FrameDetections>,
     pub undecodable: usize,
-    /// Seconds spent decoding images and in the detector (pre- and
-    /// post-processing included).
+    /// Seconds spent reading and decoding the frames, and in the detector
+    /// (pre- and post-processing included).
     pub decode_s: f64,
     pub detect_s: f64,
 }
@@ -50,6 +50,35 @@ pub enum FramesError {
     },
 }
 
+/// One colour frame of a bag: its header stamp (the log time where the
+/// message does not decode) and the decoded image or why it is not one.
+pub struct BagFrame {
+    pub stamp_ns: u64,
+    pub frame: Result<ColorFrame, image::ImageError>,
+}
+
+/// The colour frames of `camera` in the bag at `path`, in log order, decoded
+/// one at a time.
+pub fn color_frames(
+    path: &Path,
+    camera: &CameraTopics,
+) -> Result<impl Iterator<Item = BagFrame>, BagError> {
+    let camera = camera.clone();
+    Ok(BagStream::open(path)?
+        .filter(move |m| camera.is_color(&m.topic))
+        .map(|m| match cdr::decode(&m.type_name, &m.data) {
+            Some(Ok(Decoded::Image(img))) => BagFrame {
+                stamp_ns: img.header.stamp.nanoseconds(),
+                frame: image::decode_color(&img),
+            },
+            // A frame that cannot be read keeps its place (and its image id).
+            _ => BagFrame {
+                stamp_ns: m.log_time,
+                frame: Err(image::ImageError::Encoding(m.type_name.clone())),
+            },
+        }))
+}
+
 /// Runs `detector` on every colour frame of `camera` in the bag at `path`.
 pub fn detect_frames(
     path: &Path,
@@ -57,24 +86,13 @@ pub fn detect_frames(
     detector: &mut Detector,
 ) -> Result<FramesReport, FramesError> {
     let mut report = FramesReport::default();
-    for m in BagStream::open(path)? {
-        if !camera.is_color(&m.topic) {
-            continue;
-        }
+    let mut frames = color_frames(path, camera)?;
+    loop {
         let t0 = Instant::now();
-        let decoded = match cdr::decode(&m.type_name, &m.data) {
-            Some(Ok(Decoded::Image(img))) => {
-                let stamp = img.header.stamp.nanoseconds();
-                Some((stamp, image::decode_color(&img)))
-            }
-            _ => None,
+        let Some(BagFrame { stamp_ns, frame }) = frames.next() else {
+            break;
         };
         report.decode_s += t0.elapsed().as_secs_f64();
-        // A frame that cannot be read keeps its place (and its image id).
-        let (stamp_ns, frame) = decoded.unwrap_or((
-            m.log_time,
-            Err(image::ImageError::Encoding(m.type_name.clone())),
-        ));
         let Ok(frame) = frame else {
             report.undecodable += 1;
             report.frames.push(FrameDetections {

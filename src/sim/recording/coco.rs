@@ -143,6 +143,13 @@ impl CocoWriter {
     }
 }
 
+impl Drop for CocoWriter {
+    fn drop(&mut self) {
+        // A writer dropped before `finish` (an error, a panic) leaves nothing.
+        let _ = std::fs::remove_dir_all(&self.staging);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -154,12 +161,5 @@ mod tests {
         assert!(!is_crowd(1024, 640, 480));
         // 424×240 / 300 = 339.2 px.
         assert!(is_crowd(339, 424, 240) && !is_crowd(340, 424, 240));
-    }
-}
-
-impl Drop for CocoWriter {
-    fn drop(&mut self) {
-        // A writer dropped before `finish` (an error, a panic) leaves nothing.
-        let _ = std::fs::remove_dir_all(&self.staging);
     }
 }
