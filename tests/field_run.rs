@@ -1,5 +1,7 @@
 //! `rowslam map` on bags as a user has them: a rendered run maps close to the
-//! geometry-level graph of the same run, byte for byte the same each time; bags
+//! geometry-level graph of the same run, byte for byte the same each time (the
+//! boxes from the bag's detections topic, to compare the two paths on the same
+//! boxes; tests/vision_map.rs maps with the detector); bags
 //! without the topics it needs, truncated bags and corrupt frames get a named
 //! error or are mapped as far as they go, never a panic.
 
@@ -40,6 +42,9 @@ fn rendered() -> &'static PathBuf {
     })
 }
 
+/// The boxes of the simulated detector, as the geometry-level graph has them.
+const TOPIC: [&str; 2] = ["--detections-topic", "/side/detections"];
+
 fn map_json(bag: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
     let mut args = vec!["map", s(bag), "-o", s(out), "--force", "--json"];
     args.extend_from_slice(extra);
@@ -73,7 +78,7 @@ fn rewrite(bag: &Path, dir: &Path, mut edit: impl FnMut(&str, Vec<u8>) -> Option
 fn a_rendered_bag_maps_close_to_the_graph_of_the_same_run() {
     let run = rendered();
     let out = common::scratch("fieldrun", "close");
-    let bag = map_json(&run.join("bag"), &out.join("map"), &[]);
+    let bag = map_json(&run.join("bag"), &out.join("map"), &TOPIC);
     let m = &bag["metrics"];
     let result = out.join("joint.result.json");
     ok(&["optimize", s(&run.join("graph.json")), "-o", s(&result)]);
@@ -112,8 +117,8 @@ fn a_rendered_bag_maps_close_to_the_graph_of_the_same_run() {
 fn the_same_bag_gives_the_same_graph_and_map() {
     let run = rendered();
     let out = common::scratch("fieldrun", "same");
-    map_json(&run.join("bag"), &out.join("a"), &[]);
-    map_json(&run.join("bag"), &out.join("b"), &[]);
+    map_json(&run.join("bag"), &out.join("a"), &TOPIC);
+    map_json(&run.join("bag"), &out.join("b"), &TOPIC);
     let read = |p: PathBuf| std::fs::read(p).unwrap();
     assert!(read(out.join("a/graph.json")) == read(out.join("b/graph.json")));
     let stalks = |p: PathBuf| {
@@ -135,8 +140,21 @@ fn bags_without_cameras_or_odometry_get_named_errors() {
         ("wbag_split", "/odom"),
         ("talker", "/odom"),
     ] {
-        let e = err(&["map", s(&shipped.join(bag)), "-o", s(&out.join(bag))]);
+        let e = err(&[
+            "map",
+            s(&shipped.join(bag)),
+            "-o",
+            s(&out.join(bag)),
+            TOPIC[0],
+            TOPIC[1],
+        ]);
         assert!(e.contains(topic) && !e.contains("panicked"), "{bag}: {e}");
+        // With the detector, the side camera's frames are what it lacks.
+        let e = err(&["map", s(&shipped.join(bag)), "-o", s(&out.join(bag))]);
+        assert!(
+            e.contains("/side/color/image_raw") && !e.contains("/side/detections"),
+            "{bag}: {e}"
+        );
     }
     let run = rendered();
     for dropped in ["/odom", "/tf_static"] {
@@ -160,11 +178,11 @@ fn a_truncated_bag_maps_what_it_holds_and_says_where_it_stopped() {
     let bytes = std::fs::read(&mcap).unwrap();
     let cut = out.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
-    let whole = map_json(&run.join("bag"), &out.join("whole"), &[]);
+    let whole = map_json(&run.join("bag"), &out.join("whole"), &TOPIC);
     let part = map_json(
         &cut,
         &out.join("part"),
-        &["--truth", s(&run.join("truth.json"))],
+        &["--truth", s(&run.join("truth.json")), TOPIC[0], TOPIC[1]],
     );
     let stops = part["stops"].as_array().unwrap();
     assert_eq!(stops.len(), 1, "{part}");
@@ -184,7 +202,7 @@ fn a_corrupt_frame_is_skipped_and_counted() {
     let run = rendered();
     let out = common::scratch("fieldrun", "corrupt");
     let bag = out.join("bag");
-    let mut side_frames = 0;
+    let mut side_frames = 0u64;
     rewrite(&run.join("bag"), &bag, |topic, mut data| {
         if topic == "/side/color/image_raw/compressed" {
             side_frames += 1;
@@ -199,11 +217,19 @@ fn a_corrupt_frame_is_skipped_and_counted() {
         }
         Some(data)
     });
+    // With the detector, which reads every side frame: it skips and counts
+    // the corrupt ones as well.
     let clean = map_json(&run.join("bag"), &out.join("clean"), &[]);
     let summary = map_json(
         &bag,
         &out.join("map"),
         &["--truth", s(&run.join("truth.json"))],
+    );
+    let detector = &summary["stages"]["detector"]["counts"];
+    assert_eq!(
+        detector["undecodable"].as_u64(),
+        Some(side_frames / 10 + u64::from(side_frames % 10 >= 5)),
+        "{detector}"
     );
     let frames = &summary["stages"]["frames"]["counts"];
     let clean_frames = &clean["stages"]["frames"]["counts"];

@@ -7,7 +7,7 @@ use anyhow::Context;
 use clap::Args;
 
 use crate::eval::coco::{self, CocoDetection};
-use crate::frontend::detector::{frames, Detector, DetectorOptions, DEFAULT_MODEL};
+use crate::frontend::detector::{default_model, frames, Detector, DetectorOptions};
 use crate::frontend::field_run::topics::CameraTopics;
 
 #[derive(Args)]
@@ -15,8 +15,9 @@ pub struct DetectArgs {
     /// A run folder (its `bag/`) or a bag (rosbag2 folder, metadata.yaml or .mcap).
     input: PathBuf,
     /// The ONNX model: rowslam's centre-net or a torchvision Faster R-CNN export.
-    #[arg(long, default_value = DEFAULT_MODEL)]
-    model: PathBuf,
+    /// [default: datasets/models/stalk_detector.onnx, the shipped model]
+    #[arg(long)]
+    model: Option<PathBuf>,
     /// The camera whose colour frames are read (`/NAME/color/image_raw`).
     #[arg(long, default_value = "side")]
     camera: String,
@@ -67,7 +68,8 @@ pub fn detect_command(args: DetectArgs) -> anyhow::Result<()> {
         ..DetectorOptions::default()
     };
     // The model first: a bad one is named before any frame is read.
-    let mut detector = Detector::load(&args.model, options)?;
+    let model = args.model.clone().unwrap_or_else(default_model);
+    let mut detector = Detector::load(&model, options)?;
     let bag = bag_of(&args.input);
     let camera = CameraTopics::realsense(&args.camera);
     let report = frames::detect_frames(&bag, &camera, &mut detector)?;
@@ -101,7 +103,7 @@ pub fn detect_command(args: DetectArgs) -> anyhow::Result<()> {
             "{}",
             serde_json::json!({
                 "bag": bag,
-                "model": args.model,
+                "model": model,
                 "detector": detector.describe(),
                 "frames": n,
                 "undecodable": report.undecodable,

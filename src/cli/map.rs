@@ -1,5 +1,7 @@
 //! `rowslam map BAG -o OUT`: a recorded field run to its graph and map. Reads
-//! the bag ([`crate::frontend::field_run`]), builds `OUT/graph.json`, solves it
+//! the bag ([`crate::frontend::field_run`]; the side cameras' boxes from the
+//! stalk detector and a tracker, or from a detections topic), builds
+//! `OUT/graph.json`, solves it
 //! into `OUT/<config>.result.json`, and, where the bag is a rendered run's
 //! (`RUN/bag` beside `RUN/truth.json`), writes `OUT/truth.json` for `eval` and
 //! prints the metrics.
@@ -9,15 +11,19 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use serde::Serialize;
 
 use super::field::{config, ConfigArg};
 use crate::eval::evaluate;
-use crate::eval::mapped_truth::mapped_truth;
+use crate::eval::mapped_truth::{mapped_truth, Labels};
 use crate::frontend::builder::BuilderOptions;
+use crate::frontend::detector::{default_model, Detector, DetectorOptions};
 use crate::frontend::field_run::topics::Topics;
+use crate::frontend::field_run::vision::{BoxSource, SideVision, VisionOptions};
 use crate::frontend::field_run::{read_field_run, FieldRunOptions, StageReport};
+use crate::frontend::tracking::sort::Overlap;
+use crate::frontend::tracking::{OpticalFlowOptions, SortOptions, TrackerKind};
 use crate::geo::GeoOrigin;
 use crate::graph::io::{write_atomically, GraphSelection};
 use crate::mapping::{build_graph, joint_solver_options, run};
@@ -30,10 +36,44 @@ pub struct MapArgs {
     /// The output folder: graph.json, <config>.result.json (and truth.json).
     #[arg(short, long)]
     output: PathBuf,
-    /// The side camera's detections (vision_msgs/Detection2DArray with track
-    /// IDs in `id`).
-    #[arg(long, default_value = "/side/detections")]
-    detections_topic: String,
+    /// Boxes and track IDs from this topic (vision_msgs/Detection2DArray, IDs
+    /// in `id`) instead of the detector; with --two-sides the left camera's is
+    /// `/side_left/detections`.
+    #[arg(long, value_name = "TOPIC", conflicts_with_all = ["detector", "tracker", "detection_stride"])]
+    detections_topic: Option<String>,
+    /// The stalk detector (ONNX) on the side frames: the default, with the
+    /// shipped model unless MODEL is given.
+    #[arg(long, value_name = "MODEL.onnx", num_args = 0..=1)]
+    detector: Option<Option<PathBuf>>,
+    /// How the detector's boxes become tracks: SORT, or the paper's
+    /// optical-flow baseline (pyramidal Lucas-Kanade).
+    #[arg(long, value_enum, default_value = "sort")]
+    tracker: TrackerArg,
+    /// Run the detector on every n-th side frame (the tracks carried between).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    detection_stride: u32,
+    /// The detector's score threshold.
+    #[arg(long, default_value_t = DetectorOptions::default().score_threshold)]
+    score_threshold: f64,
+    /// SORT: detected frames a track survives without a box (the reference
+    /// implementation's: 1).
+    #[arg(long, default_value_t = SortOptions::side_camera().max_age)]
+    sort_max_age: u32,
+    /// SORT: hits in a row before a track counts; offline, its earlier boxes
+    /// are kept once it does.
+    #[arg(long, default_value_t = SortOptions::side_camera().min_hits)]
+    sort_min_hits: u32,
+    /// SORT: the least IoU of a box with its track's prediction (the
+    /// reference's: 0.3).
+    #[arg(long, default_value_t = SortOptions::side_camera().iou_threshold)]
+    sort_iou: f64,
+    /// SORT: the IoU of the boxes' column spans, or of the boxes (the
+    /// reference's).
+    #[arg(long, value_enum, default_value = "columns")]
+    sort_overlap: OverlapArg,
+    /// The optical-flow tracker re-initialises every track id every k frames.
+    #[arg(long, default_value_t = OpticalFlowOptions::default().reinit_frames)]
+    lk_reinit_frames: u64,
     #[arg(long, value_enum, default_value = "joint")]
     config: ConfigArg,
     /// Topic names (TOML, keys as in docs/cli.md); default DESIGN.md's.
@@ -48,6 +88,9 @@ pub struct MapArgs {
     /// ...or this much rotation (deg).
     #[arg(long, default_value_t = 2.0)]
     keyframe_deg: f64,
+    /// The 1-σ of a box centre (px) in the detection factors.
+    #[arg(long, default_value_t = FieldRunOptions::default().box_sigma_px)]
+    box_sigma_px: f64,
     /// The local ENU origin LAT,LON,ALT (default the first GNSS fix).
     #[arg(long)]
     origin: Option<String>,
@@ -66,9 +109,26 @@ pub struct MapArgs {
     json: bool,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum TrackerArg {
+    /// SORT (Bewley et al. 2016) with the image's motion compensated.
+    Sort,
+    /// Box centroids carried by pyramidal Lucas-Kanade, ids re-initialised
+    /// every --lk-reinit-frames.
+    Lk,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum OverlapArg {
+    Columns,
+    Box,
+}
+
 #[derive(Serialize)]
 struct Summary {
     bag: PathBuf,
+    /// Where the boxes came from: `topic TOPIC`, or the model and tracker.
+    boxes: String,
     stages: std::collections::BTreeMap<String, StageReport>,
     stops: Vec<String>,
     keyframes: usize,
@@ -90,7 +150,9 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
         None if args.two_sides => Topics::two_sides(),
         None => Topics::default(),
     };
-    topics.detections[0] = args.detections_topic.clone();
+    if let Some(topic) = &args.detections_topic {
+        topics.detections[0] = topic.clone();
+    }
     let origin = args
         .origin
         .as_deref()
@@ -115,7 +177,65 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
             rotation_rad: args.keyframe_deg.to_radians(),
         },
         origin,
+        box_sigma_px: args.box_sigma_px,
         ..FieldRunOptions::default()
+    };
+    // The model first: a bad one, or no ONNX Runtime, is named before any
+    // frame is read.
+    let mut vision = match &args.detections_topic {
+        Some(_) => None,
+        None => {
+            let model = args
+                .detector
+                .clone()
+                .flatten()
+                .unwrap_or_else(default_model);
+            let detector = Detector::load(
+                &model,
+                DetectorOptions {
+                    score_threshold: args.score_threshold,
+                    ..DetectorOptions::default()
+                },
+            )?;
+            Some(SideVision {
+                detector,
+                options: VisionOptions {
+                    tracker: match args.tracker {
+                        TrackerArg::Sort => TrackerKind::Sort,
+                        TrackerArg::Lk => TrackerKind::OpticalFlow,
+                    },
+                    detection_stride: args.detection_stride as usize,
+                    sort: SortOptions {
+                        max_age: args.sort_max_age,
+                        min_hits: args.sort_min_hits,
+                        iou_threshold: args.sort_iou,
+                        overlap: match args.sort_overlap {
+                            OverlapArg::Columns => Overlap::Columns,
+                            OverlapArg::Box => Overlap::Box,
+                        },
+                        ..SortOptions::side_camera()
+                    },
+                    optical_flow: OpticalFlowOptions {
+                        reinit_frames: args.lk_reinit_frames.max(1),
+                        ..OpticalFlowOptions::default()
+                    },
+                    ..VisionOptions::default()
+                },
+            })
+        }
+    };
+    let boxes_from = match (&args.detections_topic, &vision) {
+        (Some(topic), _) => format!("topic {topic}"),
+        (None, Some(v)) => format!(
+            "{}, tracker {}, detection stride {}",
+            v.detector.describe(),
+            match args.tracker {
+                TrackerArg::Sort => "sort",
+                TrackerArg::Lk => "lk",
+            },
+            args.detection_stride
+        ),
+        (None, None) => unreachable!("the detector is loaded when no topic is given"),
     };
     let show = !args.json && std::io::stderr().is_terminal();
     let started = Instant::now();
@@ -131,7 +251,11 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
             }
         }
     };
-    let (m, mut report) = read_field_run(&args.bag, &options, &mut progress)?;
+    let boxes = match vision.as_mut() {
+        Some(v) => BoxSource::Vision(v),
+        None => BoxSource::Topics,
+    };
+    let (m, mut report) = read_field_run(&args.bag, &options, boxes, &mut progress)?;
 
     let t = Instant::now();
     let builder = BuilderOptions {
@@ -204,6 +328,11 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
             report.origin.as_ref(),
             &args.bag,
             &truth_topics,
+            if args.detections_topic.is_some() {
+                Labels::Simulator
+            } else {
+                Labels::Overlap
+            },
         )
         .with_context(|| format!("{}: the truth of the mapped run", path.display()))?;
         let truth_out = out.join("truth.json");
@@ -215,6 +344,7 @@ pub fn map_command(args: MapArgs) -> anyhow::Result<()> {
     }
     let summary = Summary {
         bag: args.bag.clone(),
+        boxes: boxes_from,
         stages: report.stages.clone(),
         stops: report.stops.clone(),
         keyframes: m.keyframe_stamps.len(),
@@ -262,10 +392,13 @@ fn print_summary(s: &Summary) {
         s.peak_rss_mb
             .map_or(String::new(), |m| format!(", peak memory {m:.0} MB"))
     );
+    println!("boxes: {}", s.boxes);
     println!("| stage | seconds | counts |");
     println!("|---|---:|---|");
     let order = [
         "read",
+        "detector",
+        "tracker",
         "keyframes",
         "gravity",
         "frames",

@@ -21,6 +21,17 @@ use crate::geo::GeoOrigin;
 use crate::graph::io::PoseRecord;
 use crate::sim::Truth;
 
+/// How the mapped detections get their true stalks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Labels {
+    /// The simulated detector's own label of each box it published, where the
+    /// run's truth lists them (`side_detections`); else as `Overlap`.
+    Simulator,
+    /// The truth box of the same frame the box overlaps with IoU ≥
+    /// [`MIN_IOU`] (any other detector: rowslam's, a user's).
+    Overlap,
+}
+
 /// A truth box counts for a detection from this IoU on.
 pub const MIN_IOU: f64 = 0.5;
 
@@ -56,6 +67,7 @@ pub fn mapped_truth(
     origin: Option<&GeoOrigin>,
     bag: &Path,
     truth_topics: &[String],
+    labels: Labels,
 ) -> Result<Truth, MappedTruthError> {
     if run.frames.is_empty() {
         return Err(MappedTruthError::Mismatch(
@@ -95,7 +107,10 @@ pub fn mapped_truth(
             entry.push((id, [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0]));
         }
     }
-    let simulated = simulated_labels(run, &index);
+    let simulated = match labels {
+        Labels::Simulator => simulated_labels(run, &index),
+        Labels::Overlap => BTreeMap::new(),
+    };
     let detection_stalks: Vec<Option<u64>> = if simulated.is_empty() {
         m.detections.iter().map(|d| iou_label(&boxes, d)).collect()
     } else {

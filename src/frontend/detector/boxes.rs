@@ -90,9 +90,46 @@ pub fn suppress(mut boxes: Vec<Detection>, max_iou: f64) -> Vec<Detection> {
     kept
 }
 
+/// One box per stalk for tracking: the detector sometimes boxes a stalk twice,
+/// whole and the part below a leaf, overlapping by less than NMS's IoU. A box
+/// whose columns lie at least `min_cover` inside those of a higher-scoring box
+/// it overlaps is dropped (`boxes` sorted by score, as [`suppress`] leaves
+/// them). Stalks side by side in the image are one box to the detector anyway.
+pub fn suppress_stacked(boxes: Vec<Detection>, min_cover: f64) -> Vec<Detection> {
+    let mut kept: Vec<Detection> = Vec::with_capacity(boxes.len());
+    for d in boxes {
+        let stacked = kept.iter().any(|k| {
+            let cols = (k.bbox[2].min(d.bbox[2]) - k.bbox[0].max(d.bbox[0])).max(0.0);
+            let rows = k.bbox[3].min(d.bbox[3]) - k.bbox[1].max(d.bbox[1]);
+            let narrower = (d.bbox[2] - d.bbox[0]).min(k.bbox[2] - k.bbox[0]);
+            rows > 0.0 && narrower > 0.0 && cols >= min_cover * narrower
+        });
+        if !stacked {
+            kept.push(d);
+        }
+    }
+    kept
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stalks_part_box_under_its_whole_box_goes() {
+        let d = |b: [f64; 4], score: f64| Detection { bbox: b, score };
+        // Frame 188 of a conventional row: whole stalk, and its lower part.
+        let whole = d([33.0, 0.0, 83.0, 361.0], 0.9);
+        let part = d([37.0, 160.0, 84.0, 357.0], 0.6);
+        assert!(iou(&whole.bbox, &part.bbox) <= 0.5, "NMS keeps both");
+        let next = d([200.0, 0.0, 240.0, 350.0], 0.5);
+        let kept = suppress_stacked(vec![whole.clone(), part, next.clone()], 0.7);
+        assert_eq!(kept, vec![whole, next]);
+        // Boxes that share few columns are two stalks.
+        let a = d([0.0, 0.0, 40.0, 300.0], 0.9);
+        let b = d([25.0, 0.0, 65.0, 300.0], 0.8);
+        assert_eq!(suppress_stacked(vec![a, b], 0.7).len(), 2);
+    }
 
     #[test]
     fn iou_of_boxes_by_hand() {

@@ -34,6 +34,21 @@ use crate::bag::image::ColorFrame;
 /// The shipped model, relative to the source tree.
 pub const DEFAULT_MODEL: &str = "datasets/models/stalk_detector.onnx";
 
+/// The shipped model: under the working folder (a clone's root), else in the
+/// source tree this binary was built from.
+pub fn default_model() -> PathBuf {
+    let here = PathBuf::from(DEFAULT_MODEL);
+    if here.is_file() {
+        return here;
+    }
+    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join(DEFAULT_MODEL);
+    if built.is_file() {
+        built
+    } else {
+        here
+    }
+}
+
 /// How detections are kept.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DetectorOptions {

@@ -1,12 +1,15 @@
 //! From a recorded field run (a ROS 2 bag) to [`Measurements`], reading nothing
 //! but what a rover records: odometry, IMU, GNSS, the cameras' frames and
-//! calibration, and the side cameras' detections with their track IDs.
+//! calibration, and the side cameras' boxes with their track IDs: from a
+//! detections topic, or from the side frames by the stalk detector and a
+//! tracker ([`vision`]).
 //!
 //! Two passes over the bag, each streamed ([`crate::bag::stream`]), so memory
 //! is bounded by what the stages keep, not by the bag:
 //! 1. **read**: the small messages (calibration, `/odom`, IMU, GNSS,
-//!    detections) and the stamps of the camera frames; keyframes are chosen
-//!    from them ([`keyframes`]);
+//!    detections) and the stamps of the camera frames, and where the boxes
+//!    come from vision, the detector and tracker on the side frames as they
+//!    stream by; keyframes are chosen from them ([`keyframes`]);
 //! 2. **frames**: only the frames synchronised with a keyframe are decoded —
 //!    the front RGB-D frame gives the ground plane and corn line ([`planes`]),
 //!    each side frame the SIFT features inside its boxes ([`sift`]);
@@ -20,6 +23,7 @@ pub mod keyframes;
 pub mod planes;
 pub mod sift;
 pub mod topics;
+pub mod vision;
 mod world;
 
 use std::collections::BTreeMap;
@@ -44,6 +48,7 @@ use keyframes::{choose_keyframes, odometry_steps, KeyframeRule, OdomSample, Odom
 use planes::PlaneGate;
 use sift::{match_features, BoxFeatures, SiftExtractor};
 use topics::Topics;
+use vision::{BoxSource, CameraVision, VisionError};
 
 /// How a field run is read.
 #[derive(Clone, Debug, PartialEq)]
@@ -110,6 +115,12 @@ pub enum FieldRunError {
     Invalid { path: PathBuf, message: String },
     #[error("{path}: OpenCV: {message}")]
     OpenCv { path: PathBuf, message: String },
+    #[error("{path}: the side frames: {source}")]
+    Vision {
+        path: PathBuf,
+        #[source]
+        source: VisionError,
+    },
 }
 
 /// One stage's time and counts.
@@ -170,16 +181,23 @@ struct Small {
     skipped: usize,
 }
 
-/// Reads `path` into measurements; `progress(done, total)` follows the
-/// keyframes' frames through the second pass, the long one.
+/// Reads `path` into measurements, the side cameras' boxes from `boxes`;
+/// `progress(done, total)` follows the keyframes' frames through the second
+/// pass.
 pub fn read_field_run(
     path: &Path,
     options: &FieldRunOptions,
+    mut boxes: BoxSource,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(Measurements, FieldRunReport), FieldRunError> {
     let mut report = FieldRunReport::default();
     let t = Instant::now();
-    let mut small = read_small(path, options, &mut report)?;
+    let mut small = read_small(path, options, &mut boxes, &mut report)?;
+    let vision_s: f64 = ["detector", "tracker"]
+        .iter()
+        .filter_map(|k| report.stages.get(*k))
+        .map(|s| s.seconds)
+        .sum();
     report.stage(
         "read",
         t,
@@ -199,6 +217,10 @@ pub fn read_field_run(
             ("undecodable", small.skipped),
         ],
     );
+    // The detector's and tracker's time is theirs, not the read's.
+    if let Some(read) = report.stages.get_mut("read") {
+        read.seconds = (read.seconds - vision_s).max(0.0);
+    }
     let rig = rig_of(path, &small, options)?;
 
     let t = Instant::now();
@@ -433,6 +455,7 @@ fn rig_of(path: &Path, small: &Small, options: &FieldRunOptions) -> Result<Rig, 
 fn read_small(
     path: &Path,
     options: &FieldRunOptions,
+    boxes: &mut BoxSource,
     report: &mut FieldRunReport,
 ) -> Result<Small, FieldRunError> {
     let topics = &options.topics;
@@ -441,6 +464,12 @@ fn read_small(
         sides: vec![CameraStreams::default(); n_sides],
         detections: vec![Vec::new(); n_sides],
         ..Small::default()
+    };
+    let mut cameras: Vec<CameraVision> = match boxes {
+        BoxSource::Topics => Vec::new(),
+        BoxSource::Vision(v) => (0..n_sides)
+            .map(|_| CameraVision::new(&v.options))
+            .collect(),
     };
     let mut stream = BagStream::open(path)?;
     let mut span: Option<(u64, u64)> = None;
@@ -489,7 +518,9 @@ fn read_small(
                 Some(Ok(Decoded::NavSatFix(f))) => small.gnss.extend(world::Fix::of(&f)),
                 _ => small.skipped += 1,
             }
-        } else if let Some(c) = topics.detections.iter().position(|t| *t == m.topic) {
+        } else if let (BoxSource::Topics, Some(c)) =
+            (&boxes, topics.detections.iter().position(|t| *t == m.topic))
+        {
             match decoded() {
                 Some(Ok(Decoded::Detections(d))) if c < n_sides => {
                     let (header, boxes) = *d;
@@ -509,8 +540,21 @@ fn read_small(
                 _ => small.skipped += 1,
             }
         } else {
+            if let BoxSource::Vision(vision) = boxes {
+                if let Some(c) = topics.sides.iter().position(|t| t.is_color(&m.topic)) {
+                    cameras[c]
+                        .frame(&m, vision)
+                        .map_err(|source| FieldRunError::Vision {
+                            path: path.to_path_buf(),
+                            source,
+                        })?;
+                }
+            }
             camera_message(&m, topics, &mut small);
         }
+    }
+    if !cameras.is_empty() {
+        vision_stages(std::mem::take(&mut cameras), &mut small, report);
     }
     report.bag_duration_s = span.map_or(0.0, |(a, b)| (b - a) as f64 * 1e-9);
     report.stops = stream
@@ -562,9 +606,9 @@ fn read_small(
             "the side camera's colour frames",
         );
         need(
-            small.detections[c].is_empty(),
+            matches!(boxes, BoxSource::Topics) && small.detections[c].is_empty(),
             &topics.detections[c],
-            "vision_msgs/Detection2DArray",
+            "vision_msgs/Detection2DArray (or map with the detector)",
         );
     }
     if !missing.is_empty() {
@@ -574,6 +618,56 @@ fn read_small(
         });
     }
     Ok(small)
+}
+
+/// The side cameras' tracked boxes into `small.detections`, and the detector's
+/// and tracker's stages (time and counts, summed over the cameras).
+fn vision_stages(cameras: Vec<CameraVision>, small: &mut Small, report: &mut FieldRunReport) {
+    let mut counts = vision::VisionCounts::default();
+    let (mut tracks, mut kept, mut held_back) = (0, 0, 0);
+    for (c, camera) in cameras.into_iter().enumerate() {
+        let (frames, tracked, n) = camera.finish();
+        small.detections[c] = frames;
+        tracks += tracked.tracks();
+        kept += tracked.boxes();
+        held_back += tracked.held_back;
+        counts.frames += n.frames;
+        counts.detected_frames += n.detected_frames;
+        counts.boxes += n.boxes;
+        counts.undecodable += n.undecodable;
+        counts.out_of_order += n.out_of_order;
+        counts.decode_s += n.decode_s;
+        counts.detect_s += n.detect_s;
+        counts.track_s += n.track_s;
+    }
+    let stage = |seconds: f64, counts: &[(&str, usize)]| StageReport {
+        seconds,
+        counts: counts.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+    };
+    report.stages.insert(
+        "detector".into(),
+        stage(
+            counts.decode_s + counts.detect_s,
+            &[
+                ("side_frames", counts.frames),
+                ("detected_frames", counts.detected_frames),
+                ("boxes", counts.boxes),
+                ("undecodable", counts.undecodable),
+                ("out_of_order", counts.out_of_order),
+            ],
+        ),
+    );
+    report.stages.insert(
+        "tracker".into(),
+        stage(
+            counts.track_s,
+            &[
+                ("tracks", tracks),
+                ("boxes", kept),
+                ("boxes_of_unconfirmed_tracks", held_back),
+            ],
+        ),
+    );
 }
 
 /// Camera info and frame stamps of the front and side cameras.
@@ -820,14 +914,7 @@ fn read_frames(
                 continue;
             };
             frames.side_frames += 1;
-            let grey: Vec<u8> = frame
-                .rgb
-                .chunks_exact(3)
-                .map(|p| {
-                    ((u32::from(p[0]) * 77 + u32::from(p[1]) * 150 + u32::from(p[2]) * 29) >> 8)
-                        as u8
-                })
-                .collect();
+            let grey = crate::frontend::tracking::grey_of(&frame.rgb);
             for &k in &side_color[c][&t] {
                 let Some(boxes) = boxes_at.get(&(c, k)) else {
                     continue;

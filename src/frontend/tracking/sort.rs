@@ -17,7 +17,8 @@ use nalgebra::{SMatrix, SVector};
 type State = SVector<f64, 7>;
 type Cov = SMatrix<f64, 7, 7>;
 
-/// SORT's parameters (defaults: the reference implementation's).
+/// SORT's parameters (defaults: the reference implementation's; for a side
+/// camera passing a row, [`SortOptions::side_camera`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SortOptions {
     /// Frames a track survives without a detection.
@@ -26,6 +27,8 @@ pub struct SortOptions {
     pub min_hits: u32,
     /// Least IoU of an assignment.
     pub iou_threshold: f64,
+    /// The IoU of the boxes' columns only, not of the boxes (see [`Overlap`]).
+    pub overlap: Overlap,
     /// Shift the predictions by the voted image motion (see the module docs).
     pub motion_compensation: bool,
 }
@@ -36,7 +39,53 @@ impl Default for SortOptions {
             max_age: 1,
             min_hits: 3,
             iou_threshold: 0.3,
+            overlap: Overlap::Box,
             motion_compensation: true,
+        }
+    }
+}
+
+impl SortOptions {
+    /// Measured on rendered 10 Hz rows of every preset (seed 1004, apart from
+    /// the test seeds; docs/results/vision-map.md): the reference's IoU ≥ 0.3
+    /// and one frame of grace split a stalk's track wherever a leaf cut its box
+    /// (duplicates 8–17 %); IoU ≥ 0.1 over the boxes' columns and three frames
+    /// of grace keep one track per stalk (duplicates 0 %) with no more wrong
+    /// merges.
+    pub fn side_camera() -> SortOptions {
+        SortOptions {
+            max_age: 3,
+            min_hits: 3,
+            iou_threshold: 0.1,
+            overlap: Overlap::Columns,
+            motion_compensation: true,
+        }
+    }
+}
+
+/// What the assignment's IoU is taken over.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Overlap {
+    /// The boxes (SORT's).
+    Box,
+    /// The boxes' column spans: a stalk stands upright and leaves hide more or
+    /// less of it from frame to frame, so its box's height jumps while its
+    /// columns move smoothly.
+    Columns,
+}
+
+/// IoU of two boxes, or of their column spans.
+fn overlap(kind: Overlap, a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    match kind {
+        Overlap::Box => crate::frontend::detector::boxes::iou(a, b),
+        Overlap::Columns => {
+            let inter = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+            let union = (a[2] - a[0]) + (b[2] - b[0]) - inter;
+            if union > 0.0 {
+                inter / union
+            } else {
+                0.0
+            }
         }
     }
 }
@@ -129,8 +178,8 @@ pub struct Sort {
     next_id: u64,
     frames: u64,
     previous: Vec<[f64; 4]>,
-    /// The last frame's image motion (px).
-    shift: f64,
+    /// The last voted image motion (px), once a vote has succeeded.
+    shift: Option<f64>,
 }
 
 impl Sort {
@@ -145,6 +194,16 @@ impl Sort {
     /// its track when that track is reported (SORT's rule: updated this frame
     /// and `min_hits` hits in a row, or within the first `min_hits` frames).
     pub fn update(&mut self, boxes: &[[f64; 4]]) -> Vec<Option<u64>> {
+        self.update_with_ids(boxes)
+            .into_iter()
+            .map(|(id, reported)| reported.then_some(id))
+            .collect()
+    }
+
+    /// As [`Sort::update`], with every box's track id, reported or not: offline,
+    /// a track confirmed later keeps the boxes SORT held back before
+    /// `min_hits` (see [`super::TrackedFrames::confirmed_only`]).
+    pub fn update_with_ids(&mut self, boxes: &[[f64; 4]]) -> Vec<(u64, bool)> {
         self.frames += 1;
         for t in &mut self.tracks {
             t.predict();
@@ -152,11 +211,16 @@ impl Sort {
         self.tracks
             .retain(|t| t.x.iter().all(|v| v.is_finite()) && t.x[2] > 0.0);
         let shift = if self.options.motion_compensation {
-            voted_shift(&self.previous, boxes, self.shift)
+            match voted_shift(&self.previous, boxes, self.shift) {
+                Some(s) => {
+                    self.shift = Some(s);
+                    s
+                }
+                None => self.shift.unwrap_or(0.0),
+            }
         } else {
             0.0
         };
-        self.shift = shift;
         // The image's motion moves every state; the filters' velocities keep
         // only the stalks' own motion in the image (≈ 0).
         for t in &mut self.tracks {
@@ -164,7 +228,8 @@ impl Sort {
         }
         let predicted: Vec<[f64; 4]> = self.tracks.iter().map(|t| to_box(&t.x)).collect();
         let mut track_of = vec![usize::MAX; boxes.len()];
-        for (d, t) in assign(boxes, &predicted, self.options.iou_threshold) {
+        let (kind, threshold) = (self.options.overlap, self.options.iou_threshold);
+        for (d, t) in assign(boxes, &predicted, |a, b| overlap(kind, a, b), threshold) {
             self.tracks[t].update(&boxes[d]);
             track_of[d] = t;
         }
@@ -183,7 +248,8 @@ impl Sort {
             .iter()
             .map(|&i| {
                 let t = &self.tracks[i];
-                (t.time_since_update == 0 && (t.hit_streak >= min_hits || early)).then_some(t.id)
+                let reported = t.time_since_update == 0 && (t.hit_streak >= min_hits || early);
+                (t.id, reported)
             })
             .collect();
         let max_age = self.options.max_age;
@@ -196,12 +262,17 @@ impl Sort {
 /// Detections to tracks: the Hungarian assignment maximising the summed IoU
 /// (pathfinding's Kuhn–Munkres, on IoU in millionths), pairs under `threshold`
 /// dropped, as SORT's `associate_detections_to_trackers`.
-fn assign(dets: &[[f64; 4]], tracks: &[[f64; 4]], threshold: f64) -> Vec<(usize, usize)> {
+fn assign(
+    dets: &[[f64; 4]],
+    tracks: &[[f64; 4]],
+    overlap: impl Fn(&[f64; 4], &[f64; 4]) -> f64,
+    threshold: f64,
+) -> Vec<(usize, usize)> {
     use pathfinding::prelude::{kuhn_munkres, Matrix};
     if dets.is_empty() || tracks.is_empty() {
         return Vec::new();
     }
-    let iou = |d: usize, t: usize| crate::frontend::detector::boxes::iou(&dets[d], &tracks[t]);
+    let iou = |d: usize, t: usize| overlap(&dets[d], &tracks[t]);
     let weight = |v: f64| (v * 1e6).round() as i64;
     // Kuhn–Munkres wants no more rows than columns.
     let pairs: Vec<(usize, usize)> = if dets.len() <= tracks.len() {
@@ -222,17 +293,25 @@ fn assign(dets: &[[f64; 4]], tracks: &[[f64; 4]], threshold: f64) -> Vec<(usize,
         .collect()
 }
 
-/// The horizontal image motion from `before` to `after`. Each shift between two
-/// box centres is supported by the boxes of `before` it brings within a quarter
-/// of their width of a box of `after`. A row's stalks are nearly evenly spaced,
-/// so a shift by one spacing less is supported almost as well: of the shifts
-/// within one box of the best support, the one nearest the previous frame's
-/// (`prior`) wins. Without two supporting boxes the motion goes on as `prior`.
-fn voted_shift(before: &[[f64; 4]], after: &[[f64; 4]], prior: f64) -> f64 {
+/// The horizontal image motion from `before` to `after`, `None` where the boxes
+/// cannot tell. Each shift between two box centres is supported by the boxes of
+/// `before` it brings within a quarter of their width of a box of `after`. A
+/// row's stalks are nearly evenly spaced, so a shift by one spacing less is
+/// supported almost as well:
+/// - once a motion is known (`prior`), the rover's speed changes little from
+///   frame to frame, so only shifts within 25 px + half the prior of it count,
+///   and the best supported wins (ties: the nearest the prior);
+/// - before, of the shifts within one box of the best support the one nearest
+///   zero wins.
+///
+/// Without two supporting boxes (or the one box of each frame) there is no vote.
+fn voted_shift(before: &[[f64; 4]], after: &[[f64; 4]], prior: Option<f64>) -> Option<f64> {
     let centre = |b: &[f64; 4]| 0.5 * (b[0] + b[2]);
+    let window = |p: f64| 25.0 + 0.5 * p.abs();
     let candidates: Vec<(usize, f64)> = before
         .iter()
         .flat_map(|a| after.iter().map(move |b| centre(b) - centre(a)))
+        .filter(|shift| prior.is_none_or(|p| (shift - p).abs() <= window(p)))
         .map(|shift| {
             let support = before
                 .iter()
@@ -246,19 +325,22 @@ fn voted_shift(before: &[[f64; 4]], after: &[[f64; 4]], prior: f64) -> f64 {
             (support, shift)
         })
         .collect();
-    let Some(best) = candidates.iter().map(|c| c.0).max() else {
-        return prior;
-    };
+    let best = candidates.iter().map(|c| c.0).max()?;
     let single = before.len() == 1 && after.len() == 1;
     if best < 2 && !single {
-        return prior;
+        return None;
     }
+    let slack = if prior.is_some() { 0 } else { 1 };
+    let centre_of_search = prior.unwrap_or(0.0);
     candidates
         .iter()
-        .filter(|c| c.0 + 1 >= best && (c.0 >= 2 || single))
+        .filter(|c| c.0 + slack >= best && (c.0 >= 2 || single))
         .map(|c| c.1)
-        .min_by(|a, b| (a - prior).abs().total_cmp(&(b - prior).abs()))
-        .unwrap_or(0.0)
+        .min_by(|a, b| {
+            (a - centre_of_search)
+                .abs()
+                .total_cmp(&(b - centre_of_search).abs())
+        })
 }
 
 #[cfg(test)]
@@ -359,9 +441,9 @@ mod tests {
             [131.0, 0.0, 151.0, 1.0],
             [250.0, 0.0, 270.0, 1.0],
         ];
-        let s = voted_shift(&before, &after, 0.0);
+        let s = voted_shift(&before, &after, None).unwrap();
         assert!((s - 31.0).abs() < 2.1, "{s}");
-        assert_eq!(voted_shift(&before, &[], 12.0), 12.0);
+        assert_eq!(voted_shift(&before, &[], Some(12.0)), None);
         // Evenly spaced boxes: one spacing less is as well supported; the
         // motion nearest the last frame's wins.
         let even = |x0: f64| {
@@ -371,7 +453,26 @@ mod tests {
                 [x0 + 300.0, 0.0, x0 + 320.0, 1.0],
             ]
         };
-        assert_eq!(voted_shift(&even(0.0), &even(30.0), 0.0), 30.0);
-        assert_eq!(voted_shift(&even(0.0), &even(30.0), -110.0), -120.0);
+        assert_eq!(voted_shift(&even(0.0), &even(30.0), None), Some(30.0));
+        assert_eq!(
+            voted_shift(&even(0.0), &even(30.0), Some(-110.0)),
+            Some(-120.0)
+        );
+        // Once the motion is known, a shift far from it does not count, however
+        // well supported: here one spacing less (−120) than the true 30 px,
+        // with three boxes behind it against the true shift's two.
+        let before = [
+            [0.0, 0.0, 20.0, 1.0],
+            [150.0, 0.0, 170.0, 1.0],
+            [300.0, 0.0, 320.0, 1.0],
+            [450.0, 0.0, 470.0, 1.0],
+        ];
+        let after = [
+            [30.0, 0.0, 50.0, 1.0],
+            [180.0, 0.0, 200.0, 1.0],
+            [330.0 + 20.0, 0.0, 350.0 + 20.0, 1.0],
+            [-120.0 + 0.0, 0.0, -100.0, 1.0],
+        ];
+        assert_eq!(voted_shift(&before, &after, Some(28.0)), Some(30.0));
     }
 }
