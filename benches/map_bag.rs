@@ -1,17 +1,22 @@
 //! `rowslam map` on a recorded field run: wall time against the bag's own
 //! duration (≥ 1× real time is the target), each stage's time, and the peak
-//! resident memory (≤ 500 MB), on a rendered 30 m conventional row at 30 Hz.
+//! resident memory (≤ 500 MB), on a rendered 30 m conventional row at 30 Hz,
+//! for each way of getting the side camera's boxes:
+//! - `detector`: the shipped detector on every side frame and SORT (the default);
+//! - `detector/2`, `detector/3`: the detector on every 2nd / 3rd frame;
+//! - `topic`: the bag's `/side/detections` (no vision).
 //!
 //! ```sh
 //! cargo bench --bench map_bag                      # renders the run once (minutes)
 //! ROWSLAM_BENCH_BAG=RUN/bag cargo bench --bench map_bag
-//! ROWSLAM_BENCH_ROUNDS=5 cargo bench --bench map_bag
+//! ROWSLAM_BENCH_ROUNDS=5 ROWSLAM_BENCH_VARIANTS=detector,topic cargo bench --bench map_bag
 //! ```
 //!
 //! The run is rendered into `$CARGO_TARGET_DIR/bench-runs/` (≈ 3 GB) the first
 //! time and reused after. Each round runs the release binary as a user would
-//! (`map BAG -o OUT --force --json`, one process per round); the table gives the
-//! median and the range over the rounds.
+//! (`map BAG -o OUT --force --json`, one process per variant), the variants in
+//! turn within each round, so a noisy stretch of the shared machine hits them
+//! alike; the tables give the median and the range over the rounds.
 
 #![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
 
@@ -69,65 +74,81 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The `map` flags of each variant.
+fn variant_flags(name: &str) -> Vec<&'static str> {
+    match name {
+        "detector" => vec!["--detector"],
+        "detector/2" => vec!["--detector", "--detection-stride", "2"],
+        "detector/3" => vec!["--detector", "--detection-stride", "3"],
+        "topic" => vec!["--detections-topic", "/side/detections"],
+        other => panic!("ROWSLAM_BENCH_VARIANTS: unknown variant {other}"),
+    }
+}
+
 fn main() {
     let bag = bag();
     let rounds: usize = std::env::var("ROWSLAM_BENCH_ROUNDS")
         .ok()
         .map(|r| r.parse().expect("ROWSLAM_BENCH_ROUNDS: a count"))
         .unwrap_or(3);
+    let variants: Vec<String> = std::env::var("ROWSLAM_BENCH_VARIANTS")
+        .unwrap_or_else(|_| "detector,detector/2,topic".into())
+        .split(',')
+        .map(str::to_string)
+        .collect();
     let out = target_dir().join("bench-runs/map-out");
-    let mut summaries: Vec<serde_json::Value> = Vec::new();
+    let mut summaries: Vec<Vec<serde_json::Value>> = vec![Vec::new(); variants.len()];
     for _ in 0..rounds {
-        let json = rowslam(&[
-            "map",
-            bag.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "--force",
-            "--json",
-        ]);
-        summaries.push(serde_json::from_str(&json).unwrap());
+        for (v, name) in variants.iter().enumerate() {
+            let mut args = vec!["map", bag.to_str().unwrap(), "-o", out.to_str().unwrap()];
+            args.extend(["--force", "--json"]);
+            args.extend(variant_flags(name));
+            summaries[v].push(serde_json::from_str(&rowslam(&args)).unwrap());
+        }
     }
     let get = |s: &serde_json::Value, k: &str| s[k].as_f64().unwrap_or(f64::NAN);
-    let duration = get(&summaries[0], "bag_duration_s");
-    let walls: Vec<f64> = summaries.iter().map(|s| get(s, "wall_s")).collect();
-    let rss: Vec<f64> = summaries.iter().map(|s| get(s, "peak_rss_mb")).collect();
-    let wall = median(walls.clone());
-    println!("\n`rowslam map` on {} ({} rounds)", bag.display(), rounds);
+    let duration = get(&summaries[0][0], "bag_duration_s");
     println!(
-        "bag {:.1} s; wall median {:.2} s (range {:.2}–{:.2}); real-time factor {:.2}; peak memory median {:.0} MB (max {:.0})",
-        duration,
-        wall,
-        walls.iter().copied().fold(f64::INFINITY, f64::min),
-        walls.iter().copied().fold(0.0, f64::max),
-        duration / wall,
-        median(rss.clone()),
-        rss.iter().copied().fold(0.0, f64::max),
+        "\n`rowslam map` on {} ({} rounds, bag {:.1} s)",
+        bag.display(),
+        rounds,
+        duration
     );
-    println!("| stage | median s | counts (first round) |");
-    println!("|---|---:|---|");
-    let stages = summaries[0]["stages"].as_object().unwrap().clone();
-    for (name, first) in &stages {
-        let t = median(
-            summaries
-                .iter()
-                .map(|s| get(&s["stages"][name], "seconds"))
-                .collect(),
-        );
-        let counts: Vec<String> = first["counts"]
-            .as_object()
-            .unwrap()
-            .iter()
-            .map(|(k, v)| format!("{k} {v}"))
-            .collect();
-        println!("| {name} | {t:.2} | {} |", counts.join(", "));
-    }
-    if let Some(m) = summaries[0].get("metrics").filter(|m| !m.is_null()) {
+    println!("| variant | wall median s (range) | real-time factor | peak memory MB | joint ε1 cm | recall | precision |");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
+    for (name, runs) in variants.iter().zip(&summaries) {
+        let walls: Vec<f64> = runs.iter().map(|s| get(s, "wall_s")).collect();
+        let rss: Vec<f64> = runs.iter().map(|s| get(s, "peak_rss_mb")).collect();
+        let wall = median(walls.clone());
+        let m = &runs[0]["metrics"];
         println!(
-            "joint ε1 {:.2} cm, recall {:.3}, precision {:.3}",
+            "| {name} | {wall:.1} ({:.1}–{:.1}) | {:.2} | {:.0} | {:.2} | {:.3} | {:.3} |",
+            walls.iter().copied().fold(f64::INFINITY, f64::min),
+            walls.iter().copied().fold(0.0, f64::max),
+            duration / wall,
+            median(rss),
             get(m, "eps1_cm"),
             get(m, "recall"),
-            get(m, "precision")
+            get(m, "precision"),
         );
+    }
+    for (name, runs) in variants.iter().zip(&summaries) {
+        println!("\n{name}:\n| stage | median s | counts (first round) |");
+        println!("|---|---:|---|");
+        let stages = runs[0]["stages"].as_object().unwrap().clone();
+        for (stage, first) in &stages {
+            let t = median(
+                runs.iter()
+                    .map(|s| get(&s["stages"][stage], "seconds"))
+                    .collect(),
+            );
+            let counts: Vec<String> = first["counts"]
+                .as_object()
+                .unwrap()
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect();
+            println!("| {stage} | {t:.2} | {} |", counts.join(", "));
+        }
     }
 }

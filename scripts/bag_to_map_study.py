@@ -42,6 +42,7 @@ def main():
             for config in ("joint", "paper"):
                 mapped = os.path.join(run, "map")
                 summary = json.loads(sh(a.bin, "map", os.path.join(run, "bag"), "-o", mapped,
+                                        "--detections-topic", "/side/detections",
                                         "--config", config, "--force", "--json"))
                 row["bag_" + config] = summary["metrics"]
                 row["bag_seconds"] = sum(s["seconds"] for s in summary["stages"].values())

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # The main job on the shipped data.
 # 0. A recorded field run mapped from its bag: a 5 m conventional row rendered at
-#    10 Hz (a ROS 2 bag of three RGB-D cameras, IMU, odometry, GNSS and the
-#    detector's boxes), `rowslam map` on the bag, its metrics against the run's
-#    truth, and the map exported to rerun; the stalk detector on the run's side
-#    frames (`rowslam detect`), scored against the frames' truth boxes.
+#    10 Hz (a ROS 2 bag of three RGB-D cameras, IMU, odometry and GNSS),
+#    `rowslam map` on the bag (the stalk detector and SORT on its side frames),
+#    its metrics against the run's truth, and the map exported to rerun; the
+#    detector alone on the run's side frames (`rowslam detect`), scored against
+#    the frames' truth boxes.
 # 1. The corn row in datasets/field/conventional-10m (a simulated 10 m run; its
 #    README line says how to regenerate it): the paper's estimator and the joint
 #    optimizer, and their accuracy against the run's truth; the joint map (with
@@ -20,7 +21,7 @@ bin=$(scripts/build.sh)
 scripts/setup_python.sh
 out=${OUT:-out/demo}
 mkdir -p "$out"
-echo "== a field run from its bag: render 5 m at 10 Hz, then rowslam map"
+echo "== a field run from its bag: render 5 m at 10 Hz, then rowslam map (detector + SORT)"
 if [ ! -f "$out/run/bag/metadata.yaml" ] || [ ! -f "$out/run-coco/annotations.json" ]; then
     "$bin" simulate --preset conventional --seed 1 --length-m 5 --render --fps 10 \
         --export-coco "$out/run-coco" -o "$out/run" --force

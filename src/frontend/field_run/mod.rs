@@ -654,6 +654,9 @@ fn vision_stages(cameras: Vec<CameraVision>, small: &mut Small, report: &mut Fie
                 ("boxes", counts.boxes),
                 ("undecodable", counts.undecodable),
                 ("out_of_order", counts.out_of_order),
+                // Of the stage's time, the frames' decoding (the rest is the
+                // detector's, pre- and post-processing included).
+                ("decode_ms", (counts.decode_s * 1e3).round() as usize),
             ],
         ),
     );
