@@ -199,6 +199,13 @@ fn bad_bal_files_are_named_errors() {
             "unexpected '4'",
         ),
         ("0 1 1\n", "at least one camera"),
+        // Huge counts reserve nothing they cannot fill: the file just ends.
+        ("1 1 4000000000\n0 0 1 1\n", "file ends where camera index"),
+        ("1 1 18446744073709551614\n", "file ends where camera index"),
+        (
+            "18446744073709551614 1 1\n0 0 1 1\n",
+            "file ends where camera parameter",
+        ),
     ];
     for (text, message) in cases {
         let err = BalProblem::parse(Path::new("broken.txt"), text)

@@ -219,6 +219,14 @@ fn bad_graph_files_are_named_errors() {
             "variable x0",
         ),
         (
+            // Finite components whose norm overflows are not a rotation either.
+            Box::new(|v| {
+                v["variables"][0]["pose"]["quaternion"] =
+                    serde_json::json!([1e200, 1e200, 1e200, 1e200])
+            }),
+            "variable x0",
+        ),
+        (
             Box::new(|v| v["factors"][0]["sigmas"][0] = (-1.0).into()),
             "factor 0 (pose_prior)",
         ),

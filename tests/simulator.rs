@@ -578,6 +578,16 @@ fn validate_names_the_parameter_out_of_range() {
         let sim_err = simulate(&s, 1).unwrap_err().to_string();
         assert_eq!(sim_err, err, "simulate validates first");
     }
+    // A crawl with few keyframes still draws every IMU sample: ~7e9 here,
+    // refused at validation with the limit, before anything is allocated.
+    let mut s = preset("conventional");
+    s.set("run.speed_mps=1e-6").unwrap();
+    s.set("run.keyframe_rate_hz=1e-6").unwrap();
+    let err = s.validate().unwrap_err().to_string();
+    assert!(
+        err.contains("run.speed_mps") && err.contains("imu.rate_hz") && err.contains("1e8"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -8,6 +8,9 @@ use crate::graph::Intrinsics;
 
 /// The most keyframes a run may have (a 100 km row at the defaults).
 const MAX_KEYFRAMES: usize = 2_000_000;
+/// Samples one sensor may draw over a run (IMU, GNSS): more
+/// is a parameter typo, not a field run, and would exhaust memory.
+const MAX_SENSOR_SAMPLES: f64 = 1e8;
 
 pub(crate) fn invalid(key: &str, value: impl std::fmt::Display, expected: &str) -> SimError {
     SimError::Invalid {
@@ -120,6 +123,7 @@ impl Scenario {
         self.validate_sensors()?;
         self.validate_imu()?;
         self.render.validate()?;
+        self.validate_samples()?;
         self.validate_detector()?;
         self.validate_features()
     }
@@ -253,6 +257,29 @@ impl Scenario {
         }
         within("cameras.back_tilt_deg", c.back_tilt_deg, 0.0, 90.0)?;
         intrinsics("cameras.back_intrinsics", &c.back_intrinsics)
+    }
+
+    /// Each sensor's samples over the run within [`MAX_SENSOR_SAMPLES`].
+    fn validate_samples(&self) -> Result<(), SimError> {
+        let r = &self.run;
+        let duration_s = (r.length_m + 2.0 * r.headland_m) / r.speed_mps;
+        for (key, rate) in [
+            ("imu.rate_hz", self.imu.rate_hz),
+            ("gnss.rate_hz", self.gnss.rate_hz),
+        ] {
+            let samples = duration_s * rate;
+            if !(samples <= MAX_SENSOR_SAMPLES) {
+                return Err(invalid(
+                    "run.speed_mps",
+                    r.speed_mps,
+                    &format!(
+                        "a {duration_s:.3e} s run at {key} = {rate} draws {samples:.3e} samples, \
+                         more than {MAX_SENSOR_SAMPLES:e}"
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn validate_imu(&self) -> Result<(), SimError> {

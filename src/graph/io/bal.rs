@@ -145,7 +145,10 @@ impl BalProblem {
                 t.error("the header must give at least one camera, point and observation".into())
             );
         }
-        let mut observations = Vec::with_capacity(no);
+        // No allocation beyond what the file can hold (n tokens take at least
+        // 2n − 1 bytes): a count larger than that fails where its data ends.
+        let room = (text.len() + 1) / 2;
+        let mut observations = Vec::with_capacity(no.min(room / 4));
         for _ in 0..no {
             let camera = t.index("camera index", nc)?;
             let point = t.index("point index", np)?;
@@ -157,7 +160,7 @@ impl BalProblem {
                 pixel: Vector2::new(x, y),
             });
         }
-        let mut cameras = Vec::with_capacity(nc);
+        let mut cameras = Vec::with_capacity(nc.min(room / 9));
         for _ in 0..nc {
             let mut c = [0.0; 9];
             for v in &mut c {
@@ -173,7 +176,7 @@ impl BalProblem {
                 k2: c[8],
             });
         }
-        let mut points = Vec::with_capacity(np);
+        let mut points = Vec::with_capacity(np.min(room / 3));
         for _ in 0..np {
             let x = t.number("point coordinate")?;
             let y = t.number("point coordinate")?;

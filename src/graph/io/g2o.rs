@@ -156,6 +156,9 @@ fn quaternion(line: &Line, q: &[f64]) -> Result<SO3, G2oError> {
     if !(n > 1e-9) {
         return Err(line.err("quaternion has zero norm"));
     }
+    if !n.is_finite() {
+        return Err(line.err("quaternion's norm overflows: its components are not a rotation"));
+    }
     Ok(SO3::from_quaternion(q[3], q[0], q[1], q[2]))
 }
 
@@ -549,6 +552,17 @@ mod tests {
                 "VERTEX_XY 0 0 0\n",
                 "test.g2o:1",
                 "unknown record 'VERTEX_XY'",
+            ),
+            (
+                "VERTEX_SE3:QUAT 0 0 0 0 0 0 0 0\n",
+                "test.g2o:1",
+                "quaternion has zero norm",
+            ),
+            (
+                // Each component finite, the norm not: no longer taken as a rotation.
+                "VERTEX_SE3:QUAT 0 0 0 0 1e200 1e200 1e200 1e200\n",
+                "test.g2o:1",
+                "quaternion's norm overflows",
             ),
         ];
         for (text, place, what) in cases {

@@ -22,7 +22,8 @@ impl From<&SE3> for PoseRecord {
 }
 
 impl PoseRecord {
-    /// The pose; `None` when a number is not finite or the quaternion is ~0.
+    /// The pose; `None` when a number is not finite or the quaternion's norm
+    /// is ~0 or overflows.
     pub fn to_se3(&self) -> Option<SE3> {
         let [w, x, y, z] = self.quaternion;
         let norm = (w * w + x * x + y * y + z * z).sqrt();
@@ -31,7 +32,7 @@ impl PoseRecord {
             .iter()
             .chain(&self.quaternion)
             .all(|v| v.is_finite());
-        if !finite || norm < 1e-6 {
+        if !finite || !(norm >= 1e-6 && norm.is_finite()) {
             return None;
         }
         Some(SE3::new(
