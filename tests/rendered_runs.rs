@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
-use common::{ok, s, tools_python};
+use common::{err, ok, s, tools_python};
 use rowslam::bag::Bag;
 
 fn scratch(name: &str) -> std::path::PathBuf {
@@ -190,6 +190,21 @@ fn rendered_pixels_agree_with_the_scene_truth() {
     assert!(f("boxes_in_silhouette") >= 0.95, "{r}");
     assert!(f("box_axis_offset_median_px") <= 3.0, "{r}");
     assert!(f("box_depth_error_median_m") <= 0.01, "{r}");
+    // A scenario whose front camera is not the bag's frames' size: a named
+    // error, not pixels read by the wrong stride.
+    let scenario = run.join("scenario.toml");
+    let text = std::fs::read_to_string(&scenario).unwrap();
+    let at = text.find("[cameras.front_intrinsics]").unwrap();
+    let width = at + text[at..].find("width = ").unwrap();
+    let end = width + text[width..].find('\n').unwrap();
+    let w: u32 = text[width + 8..end].trim().parse().unwrap();
+    let edited = format!("{}width = {}{}", &text[..width], w + 2, &text[end..]);
+    std::fs::write(&scenario, edited).unwrap();
+    let e = err(&["realism", s(&run)]);
+    assert!(
+        e.contains(&format!("is {w}×")) && e.contains(&format!("the scenario's camera {}×", w + 2)),
+        "{e}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -118,17 +118,31 @@ fn quantile(values: &[f64], q: f64) -> f64 {
     v[i]
 }
 
-/// A colour or depth frame decoded from the bag ([`crate::bag::image`]).
-fn decode_color(image: &cdr::Image) -> anyhow::Result<Vec<u8>> {
-    crate::bag::image::decode_color(image)
-        .map(|f| f.rgb)
-        .with_context(|| format!("colour frame at {} s", image.header.stamp.seconds()))
+/// A colour or depth frame decoded from the bag ([`crate::bag::image`]), of
+/// the size of camera `k` (the checks index its pixels by that size).
+fn decode_color(image: &cdr::Image, k: &Intrinsics) -> anyhow::Result<Vec<u8>> {
+    let what = || format!("colour frame at {} s", image.header.stamp.seconds());
+    let f = crate::bag::image::decode_color(image).with_context(what)?;
+    sized(f.width, f.height, k).with_context(what)?;
+    Ok(f.rgb)
 }
 
-fn decode_depth(image: &cdr::Image) -> anyhow::Result<Vec<u16>> {
-    crate::bag::image::decode_depth(image)
-        .map(|f| f.mm)
-        .with_context(|| format!("depth frame at {} s", image.header.stamp.seconds()))
+fn decode_depth(image: &cdr::Image, k: &Intrinsics) -> anyhow::Result<Vec<u16>> {
+    let what = || format!("depth frame at {} s", image.header.stamp.seconds());
+    let f = crate::bag::image::decode_depth(image).with_context(what)?;
+    sized(f.width, f.height, k).with_context(what)?;
+    Ok(f.mm)
+}
+
+fn sized(width: u32, height: u32, k: &Intrinsics) -> anyhow::Result<()> {
+    if (width, height) != (k.width, k.height) {
+        bail!(
+            "the frame is {width}×{height}, the scenario's camera {}×{}",
+            k.width,
+            k.height
+        );
+    }
+    Ok(())
 }
 
 /// The images of one topic by stamp.
@@ -192,8 +206,8 @@ fn ground_errors(
             continue;
         };
         looked += 1;
-        let rgb = decode_color(color)?;
-        let depth = decode_depth(depth)?;
+        let rgb = decode_color(color, &k)?;
+        let depth = decode_depth(depth, &k)?;
         let Some(fit) = fit_ground(&rgb, &depth, &k, &options) else {
             continue;
         };
@@ -278,7 +292,7 @@ fn box_checks(
             else {
                 continue;
             };
-            let depth = decode_depth(depth)?;
+            let depth = decode_depth(depth, &k)?;
             let world_from_cam = body.compose(body_from_camera);
             let t = (m.log_time - start_ns) as f64 * 1e-9;
             for d in &detections {
